@@ -142,7 +142,11 @@ class ViolationSite:
 
     def __str__(self) -> str:
         where = f"leg {self.leg} " if self.leg is not None else ""
-        return f"{self.constraint}: violated by {self.amount:.3g} at {where}t = {self.time:.3f} s"
+        # A non-positive amount is the margin left at the tightest point, not a violation.
+        state = (
+            f"violated by {self.amount:.3g}" if self.amount > 0 else f"margin {-self.amount:.3g}"
+        )
+        return f"{self.constraint}: {state} at {where}t = {self.time:.3f} s"
 
 
 @dataclass(frozen=True)

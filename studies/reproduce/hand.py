@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
@@ -336,9 +338,12 @@ def _hyperparameter_check(report: Report, models) -> None:
     sk_kernel = ConstantKernel(1.0, SIGNAL_VARIANCE_BOUNDS) * RBF(
         np.full(inputs.shape[1], 0.5), LENGTHSCALE_BOUNDS
     ) + WhiteKernel(0.1, NOISE_VARIANCE_BOUNDS)
-    model = GaussianProcessRegressor(
-        sk_kernel, alpha=1e-8 * kernel.signal_variance, random_state=0
-    ).fit(inputs, targets)
+    model = GaussianProcessRegressor(sk_kernel, alpha=1e-8 * kernel.signal_variance, random_state=0)
+    with warnings.catch_warnings():
+        # An irrelevant feature's lengthscale runs to its upper bound: that is the expected
+        # ARD answer, and the check below compares the likelihoods, not the lengthscales.
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        model.fit(inputs, targets)
     theta = np.log([kernel.signal_variance, *kernel.lengthscales, kernel.noise_variance])
     theirs_at_ours = model.log_marginal_likelihood(theta)
     their_best = model.log_marginal_likelihood_value_

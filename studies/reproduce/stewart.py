@@ -81,7 +81,8 @@ def reproduce(quick: bool = True, out: Path = Path("out/stewart")) -> Report:
             )
     lines = [
         f"{c.label}: PSO {c.swarm.objective:.5g} -> IPOPT {c.polished.objective:.5g}; fine "
-        f"re-sampling ({FINE_SAMPLES}) worst {worst(c.swarm_check)} / {worst(c.polished_check)}"
+        f"re-sampling ({FINE_SAMPLES}), tightest limit: PSO {worst(c.swarm_check)}, "
+        f"IPOPT {worst(c.polished_check)}"
         for c in cases
     ]
     report.check("ipopt_not_worse_than_pso", all(c.not_worse() for c in cases), "; ".join(lines))
@@ -141,7 +142,7 @@ def reproduce(quick: bool = True, out: Path = Path("out/stewart")) -> Report:
         None,
         round(delivered.travel_time, 4),
         "s",
-        f"worst limit on {FINE_SAMPLES} samples: {worst(retimed)}",
+        f"tightest limit on {FINE_SAMPLES} samples: {worst(retimed)}",
     )
     never_below = all(c.retiming.success and c.gap >= 0 for c in certificates)
     never_below = never_below and delivered.success and worst(retimed).amount <= 0

@@ -45,6 +45,18 @@ def noisy_demo():
     return feasibility_set(1, 3, ROBOT, HUMAN)[0]
 
 
+def run_noisy(demo, settings=SETTINGS):
+    """The QP mapping of a demonstration from its own start pose."""
+    return run_demonstration(
+        demo.stream, demo.theta_start, HUMAN, ROBOT, settings, "qp", demo.workspace
+    )
+
+
+@pytest.fixture(scope="module")
+def noisy_qp_run(noisy_demo):
+    return run_noisy(noisy_demo)
+
+
 # ---------------------------------------------------------------------- step 1
 def test_correction_restores_lengths_and_keeps_directions() -> None:
     rng = np.random.default_rng(0)
@@ -226,16 +238,8 @@ def test_clean_demonstration_is_executed_by_both_methods(clean_demo) -> None:
         assert np.min(np.linalg.norm(run.targets[:, :3] - sb.PLACE, axis=1)) < 0.012
 
 
-def test_qp_commands_are_always_safe(noisy_demo) -> None:
-    run = run_demonstration(
-        noisy_demo.stream,
-        noisy_demo.theta_start,
-        HUMAN,
-        ROBOT,
-        SETTINGS,
-        "qp",
-        noisy_demo.workspace,
-    )
+def test_qp_commands_are_always_safe(noisy_demo, noisy_qp_run) -> None:
+    run = noisy_qp_run
     assert all(ROBOT.within_limits(q) for q in run.theta)
     steps = np.abs(np.diff(np.vstack([noisy_demo.theta_start, run.theta]), axis=0))
     assert np.all(steps <= ROBOT.velocity_limit / SETTINGS.map_rate + 1e-7)
@@ -330,30 +334,11 @@ def test_window_fit_is_causal(noisy_demo) -> None:
     assert not np.allclose(offline.targets[:count], full.targets[:count])  # offline looks ahead
 
 
-def test_follow_orientation_moves_the_pitch_target(noisy_demo) -> None:
-    follow = replace(SETTINGS, orientation="follow")
-    run = run_demonstration(
-        noisy_demo.stream, noisy_demo.theta_start, HUMAN, ROBOT, follow, "qp", noisy_demo.workspace
-    )
-    held = run_demonstration(
-        noisy_demo.stream,
-        noisy_demo.theta_start,
-        HUMAN,
-        ROBOT,
-        SETTINGS,
-        "qp",
-        noisy_demo.workspace,
-    )
+def test_follow_orientation_moves_the_pitch_target(noisy_demo, noisy_qp_run) -> None:
+    run = run_noisy(noisy_demo, replace(SETTINGS, orientation="follow"))
+    held = noisy_qp_run
     assert np.ptp(held.targets[:, 3]) == 0.0
     assert np.ptp(run.targets[:, 3]) > 1e-3
     np.testing.assert_allclose(run.targets[:, :3], held.targets[:, :3])
     with pytest.raises(ValueError, match="orientation"):
-        run_demonstration(
-            noisy_demo.stream,
-            noisy_demo.theta_start,
-            HUMAN,
-            ROBOT,
-            replace(SETTINGS, orientation="free"),
-            "qp",
-            noisy_demo.workspace,
-        )
+        run_noisy(noisy_demo, replace(SETTINGS, orientation="free"))
