@@ -4,12 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
+from wellposed.studies.figures import new_figure, save_png
 from wellposed.studies.hand_experiments import (
     OBJECT,
     OpenLoopResult,
@@ -26,7 +23,7 @@ def predicted_paths(
     title: str,
 ) -> Path:
     """Actual (dashed) against predicted object paths, one panel per test path (Fig. 3)."""
-    figure, axes = plt.subplots(1, len(paths), figsize=(4.5 * len(paths), 4.2), squeeze=False)
+    figure, axes = new_figure(4.5 * len(paths), 4.2, 1, len(paths), squeeze=False)
     for axis, trajectory, by_model in zip(axes[0], paths, results, strict=True):
         actual = 1e3 * trajectory.states[:, OBJECT]
         axis.plot(actual[:, 0], actual[:, 1], "k--", lw=2, label="actual")
@@ -38,13 +35,13 @@ def predicted_paths(
         axis.plot(*actual[0], "ko")
         _plane(axis)
     figure.suptitle(title)
-    return _save(figure, path)
+    return save_png(figure, path)
 
 
 def propagated_distribution(distribution: PropagatedDistribution, path: Path) -> Path:
     """Mean and standard deviation of sampled rollouts against the real repetitions (Fig. 5)."""
     names = list(distribution.sampled)
-    figure, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 4.2), squeeze=False)
+    figure, axes = new_figure(4.5 * len(names), 4.2, 1, len(names), squeeze=False)
     real = 1e3 * distribution.real
     for axis, name in zip(axes[0], names, strict=True):
         sampled = 1e3 * distribution.sampled[name]
@@ -66,13 +63,13 @@ def propagated_distribution(distribution: PropagatedDistribution, path: Path) ->
         coverage = distribution.coverage[name]
         axis.set_title(f"{name}: {100 * coverage:.0f} % of real points inside")
         _plane(axis, equal=False)
-    return _save(figure, path)
+    return save_png(figure, path)
 
 
 def tracking(results: list[TrackingResult], path: Path) -> Path:
     """Closed-loop tracking of the reference paths by both controllers (Fig. 7)."""
     shapes = sorted({id(r.path): r for r in results}.values(), key=lambda r: len(r.path))
-    figure, axes = plt.subplots(1, len(shapes), figsize=(5 * len(shapes), 4.2), squeeze=False)
+    figure, axes = new_figure(5 * len(shapes), 4.2, 1, len(shapes), squeeze=False)
     for axis, reference in zip(axes[0], shapes, strict=True):
         ref = 1e3 * reference.path
         axis.plot(ref[:, 0], ref[:, 1], "k--", lw=2, label="reference")
@@ -86,18 +83,18 @@ def tracking(results: list[TrackingResult], path: Path) -> Path:
                     label=f"{result.controller} ({result.rmse_mm:.2f} mm RMSE)",
                 )
         _plane(axis)
-    return _save(figure, path)
+    return save_png(figure, path)
 
 
 def rmse_along_path(curves: dict[str, np.ndarray], path: Path) -> Path:
     """Open-loop RMSE against the path length travelled (Fig. 4), one curve per label."""
-    figure, axis = plt.subplots(figsize=(6, 4))
+    figure, axis = new_figure(6, 4)
     for label, curve in curves.items():
         axis.plot(curve[:, 0], curve[:, 1], label=label)
     axis.set_xlabel("path length (mm)")
     axis.set_ylabel("RMSE so far (mm)")
     axis.legend(fontsize=7)
-    return _save(figure, path)
+    return save_png(figure, path)
 
 
 def _plane(axis, equal: bool = True) -> None:
@@ -107,10 +104,3 @@ def _plane(axis, equal: bool = True) -> None:
     axis.set_xlabel("x (mm)")
     axis.set_ylabel("y (mm)")
     axis.legend(fontsize=7)
-
-
-def _save(figure, path: Path) -> Path:
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path

@@ -7,24 +7,12 @@ from pathlib import Path
 import numpy as np
 
 from wellposed.models.demonstrations import fitts_index
-
-
-def _figure(width: float = 6.4, height: float = 4.2, columns: int = 1):
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(width, height))
-    return figure, figure.subplots(1, columns)
-
-
-def _save(figure, path: Path) -> Path:
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    return Path(path)
+from wellposed.studies.figures import new_figure, save_png
 
 
 def fig4_tracking(study, path: Path) -> Path:
     """Chapter Fig. 4: the planner's responses to tanh(t) for each gamma."""
-    figure, axes = _figure()
+    figure, axes = new_figure()
     axes.plot(study.time, study.reference, "k", lw=2, label="tanh(t)")
     for gamma, response in zip(study.gammas, study.responses, strict=True):
         axes.plot(study.time, response, label=f"gamma = {gamma:g}")
@@ -33,7 +21,7 @@ def fig4_tracking(study, path: Path) -> Path:
     axes.set_title(f"Tracking of tanh(t), dt = 0.01, alpha = {study.alpha:g}")
     axes.legend(fontsize=8)
     axes.grid(alpha=0.3)
-    return _save(figure, path)
+    return save_png(figure, path)
 
 
 def fitts_fit(demonstrations, fit, path: Path, truth: tuple[float, float] | None = None) -> Path:
@@ -42,7 +30,7 @@ def fitts_fit(demonstrations, fit, path: Path, truth: tuple[float, float] | None
         [d.amplitude for d in demonstrations], [d.object_width for d in demonstrations]
     )
     times = np.array([d.duration for d in demonstrations])
-    figure, axes = _figure()
+    figure, axes = new_figure()
     axes.plot(index, times, "o", label="demonstrations")
     grid = np.linspace(index.min(), index.max(), 20)
     axes.plot(grid, fit.a + fit.b * grid, label=f"fit a={fit.a:.3f} s, b={fit.b:.3f} s/bit")
@@ -53,23 +41,23 @@ def fitts_fit(demonstrations, fit, path: Path, truth: tuple[float, float] | None
     axes.set_title(f"Fitts' law, R^2 = {fit.r_squared:.3f}")
     axes.legend(fontsize=8)
     axes.grid(alpha=0.3)
-    return _save(figure, path)
+    return save_png(figure, path)
 
 
 def hand_state_variance(distances, variance, path: Path) -> Path:
     """Paper 001 Fig. 4: position variance of the hand state against distance (eq. 13)."""
-    figure, axes = _figure()
+    figure, axes = new_figure()
     axes.plot(distances, variance)
     axes.set_xlabel("distance to the object [m]")
     axes.set_ylabel("summed position variance [m^2]")
     axes.set_title("Hand-state variance across demonstrations (eq. 13)")
     axes.grid(alpha=0.3)
-    return _save(figure, path)
+    return save_png(figure, path)
 
 
 def experiment2_rates(names, ours, paper, path: Path) -> Path:
     """Per-model success rate of experiment 2, ours beside the paper's."""
-    figure, axes = _figure(8.0, 4.2)
+    figure, axes = new_figure(8.0, 4.2)
     x = np.arange(len(names))
     axes.bar(x - 0.2, 100 * np.asarray(ours), 0.4, label="ours")
     axes.bar(x[: len(paper)] + 0.2, paper, 0.4, label="paper 001")
@@ -78,13 +66,13 @@ def experiment2_rates(names, ours, paper, path: Path) -> Path:
     axes.set_ylabel("success rate [%]")
     axes.set_title("Experiment 2: 100 random objects per model")
     axes.legend(fontsize=8)
-    return _save(figure, path)
+    return save_png(figure, path)
 
 
 def table1_q_values(q_values: dict, paper: dict, path: Path) -> Path:
     """Table 1: Q-values of the human and robot skills at the home configuration."""
     names = list(q_values)
-    figure, axes = _figure(8.0, 4.2)
+    figure, axes = new_figure(8.0, 4.2)
     x = np.arange(len(names))
     colours = ["tab:orange" if n.startswith("R") else "tab:blue" for n in names]
     axes.bar(x, [q_values[n] for n in names], color=colours, label="ours")
@@ -94,12 +82,12 @@ def table1_q_values(q_values: dict, paper: dict, path: Path) -> Path:
     axes.set_ylabel("Q(home, skill)")
     axes.set_title("Q-values at the home configuration (robot skills orange)")
     axes.legend(fontsize=8)
-    return _save(figure, path)
+    return save_png(figure, path)
 
 
 def mujoco_tracking(execution, path: Path) -> Path:
     """A skill executed by the IRB140 in MuJoCo: planned and executed tool paths, the error."""
-    figure, (left, right) = _figure(9.0, 4.0, columns=2)
+    figure, (left, right) = new_figure(9.0, 4.0, columns=2)
     planned = execution.plan.states[0, :, 1:4]
     executed = execution.executed[:, 1:4]
     for k, label in enumerate(("d_n", "d_o", "d_a")):
@@ -115,4 +103,4 @@ def mujoco_tracking(execution, path: Path) -> Path:
     right.set_title("MuJoCo computed-torque tracking")
     for axes in (left, right):
         axes.grid(alpha=0.3)
-    return _save(figure, path)
+    return save_png(figure, path)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from wellposed.errors import WellposedError
+from wellposed.studies.figures import new_figure, save_png
 from wellposed.studies.study import slug
 
 
@@ -39,23 +40,13 @@ def _axis_name(column: str) -> str:
     return column.split(":", 1)[1]
 
 
-def _figure():
-    """A figure and its axes, outside pyplot: no backend is chosen or changed."""
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(6.4, 4.2))
-    return figure, figure.subplots()
-
-
 def _finish(figure, axes, xlabel: str, heading: str, path: Path) -> Path:
     """Label the objective axis, save the figure as PNG and close it."""
     axes.set_xlabel(xlabel)
     axes.set_ylabel("objective")
     axes.set_title(heading)
     axes.grid(alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    return path
+    return save_png(figure, path)
 
 
 def objective_plots(frame, out: Path, title: str) -> list[Path]:
@@ -67,7 +58,7 @@ def objective_plots(frame, out: Path, title: str) -> list[Path]:
     colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     markers, lines = "os^Dv<>", ("-", "--", ":", "-.")
     for column in swept_axes(frame):
-        figure, axes = _figure()
+        figure, axes = new_figure()
         for i, (label, group) in enumerate(finished.groupby("solver_label", sort=True)):
             colour, marker = colours[i % len(colours)], markers[i % len(markers)]
             good = group[group["success"].fillna(False).astype(bool)]
@@ -113,7 +104,7 @@ def convergence_plots(frame, out: Path, title: str) -> list[Path]:
                 histories.append((row[colour_by] if colour_by else None, values))
         if not histories:
             continue
-        figure, axes = _figure()
+        figure, axes = new_figure()
         colour_map = matplotlib.colormaps["viridis"]
         if colour_by:
             low = min(h[0] for h in histories)

@@ -9,6 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure  # no pyplot: no GUI backend, no global state
 
 from wellposed.models.scorbot import Scorbot
+from wellposed.studies.figures import new_figure, save_png
 from wellposed.studies.scorbot_metrics import executed_tool_path
 from wellposed.studies.scorbot_reproduction import RetimedTrajectory
 from wellposed.studies.scorbot_study import DemonstrationResult
@@ -33,15 +34,12 @@ def plot_paths(result: DemonstrationResult, robot: Scorbot, path: Path, method: 
     axes.set_zlabel("z [cm]")
     axes.set_title(f"{result.name} ({method}): demonstrated, mapped, executed")
     axes.legend(loc="upper left", fontsize=8)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    return path
+    return save_png(figure, path)
 
 
 def plot_joints(trajectory: RetimedTrajectory, robot: Scorbot, path: Path, title: str = ""):
     """Joint values of a retimed trajectory with the joint limits (dashed) [deg]."""
-    figure = Figure(figsize=(7, 8))
-    axes = figure.subplots(5, 1, sharex=True)
+    figure, axes = new_figure(7, 8, 5, 1, sharex=True)
     for joint, axis in enumerate(axes):
         axis.plot(trajectory.time, np.degrees(trajectory.q[:, joint]), color="tab:blue")
         for limit in (robot.lower[joint], robot.upper[joint]):
@@ -50,9 +48,7 @@ def plot_joints(trajectory: RetimedTrajectory, robot: Scorbot, path: Path, title
         axis.set_ylabel(f"{robot.joint_names[joint]}\n[deg]", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(title or "retimed joint trajectory (toppra)")
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    return path
+    return save_png(figure, path)
 
 
 def plot_rejections(results: list[DemonstrationResult], path: Path, methods=("qp", "baseline")):
@@ -62,8 +58,7 @@ def plot_rejections(results: list[DemonstrationResult], path: Path, methods=("qp
         for method in methods:
             counts[method].update(r for r in result.runs[method].reasons if r != "executed")
     reasons = sorted(set().union(*[set(c) for c in counts.values()])) or ["none"]
-    figure = Figure(figsize=(7, 4))
-    axis = figure.subplots()
+    figure, axis = new_figure(7, 4)
     width = 0.8 / len(methods)
     for index, method in enumerate(methods):
         values = [counts[method].get(r, 0) for r in reasons]
@@ -73,6 +68,4 @@ def plot_rejections(results: list[DemonstrationResult], path: Path, methods=("qp
     axis.set_ylabel("rejected mapped points")
     axis.set_title("rejection reasons (all demonstrations)")
     axis.legend()
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    return path
+    return save_png(figure, path)
