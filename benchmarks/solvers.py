@@ -203,7 +203,7 @@ def pso_vs_pymoo(seeds: int, budget: int, swarm_size: int) -> dict:
             theirs.append(float(np.min(outcome.F)))
         rows.append(
             {
-                "problem": wp.build(name, **options).name,
+                "problem": problem.name,
                 "budget_evaluations": budget,
                 "swarm_size": swarm_size,
                 "seeds": seeds,

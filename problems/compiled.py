@@ -143,6 +143,7 @@ class CompiledProblem:
             for index, e in enumerate(self.envelopes)
         ]
         self._maps: dict[tuple[int, int], ca.Function] = {}
+        self._lifted: LiftedNLP | None = None
         self.cache: dict[Any, Any] = {}  # back-ends keep built solvers here, per declaration
 
     def enable_jit(self, flags: tuple[str, ...] = ("-O1",)) -> None:
@@ -221,9 +222,9 @@ class CompiledProblem:
             A = np.asarray(A).reshape(m, m, n, batch, order="F").transpose(3, 2, 0, 1)
             b = np.asarray(b).reshape(m, n, batch, order="F").transpose(2, 1, 0)
             parts.append(_solve_blocks(A, b).reshape(batch, n * m))
-        if not self.envelopes:
-            return np.hstack(parts) if parts else self._no_implicit(batch)
         linear = np.hstack(parts) if parts else self._no_implicit(batch)
+        if not self.envelopes:
+            return linear
         for index, (envelope, function) in enumerate(
             zip(self.envelopes, self._envelope_functions, strict=True)
         ):
@@ -256,7 +257,7 @@ class CompiledProblem:
         objective = stacked[0].copy()
         g_sym = stacked[1:].T
         if not self.problem.objective.symbolic:
-            objective = self._call(self.problem.objective, X, (1,)).reshape(batch)
+            objective = self._call(self.problem.objective, X).reshape(batch)
         if not self.callable_constraints:
             g = np.ascontiguousarray(g_sym)
         else:
@@ -268,7 +269,7 @@ class CompiledProblem:
                     g[:, cols] = g_sym[:, sym_offset : sym_offset + c.size]
                     sym_offset += c.size
                 else:
-                    g[:, cols] = self._call(c, X, (c.size,))
+                    g[:, cols] = self._call(c, X)
         with np.errstate(invalid="ignore"):
             below = self.lbg - g
             above = g - self.ubg
@@ -278,7 +279,7 @@ class CompiledProblem:
         objective = np.where(np.isnan(objective), np.inf, objective)
         return Evaluation(objective, g, bv, cv)
 
-    def _call(self, piece, X: np.ndarray, out: tuple[int]) -> np.ndarray:
+    def _call(self, piece, X: np.ndarray) -> np.ndarray:
         kwargs = self._batched_kwargs(X)
         if piece.vectorized:
             value = np.asarray(piece.function(**kwargs), dtype=float)
@@ -305,9 +306,9 @@ class CompiledProblem:
     def value(self, expr: ca.SX, x: np.ndarray) -> np.ndarray | float:
         """Evaluate any expression of the problem's symbols at the flat point ``x``."""
         function = ca.Function("value", [self.X, self.Z, self.P], [expr])
-        x = np.asarray(x, dtype=float)
-        z = self.solve_implicit(x[None, :], self.parameter_vector())[0]
-        out = np.asarray(function(x, z, self.parameter_vector()), dtype=float)
+        x, p = np.asarray(x, dtype=float), self.parameter_vector()
+        z = self.solve_implicit(x[None, :], p)[0]
+        out = np.asarray(function(x, z, p), dtype=float)
         return float(out[0, 0]) if out.size == 1 else np.squeeze(out)
 
     # ------------------------------------------------------------------ lifted form
@@ -322,7 +323,15 @@ class CompiledProblem:
             )
 
     def lifted(self) -> LiftedNLP:
-        """The NLP with implicit quantities as variables and their equations as equalities."""
+        """The NLP with implicit quantities as variables and their equations as equalities.
+
+        Built once per declaration and shared by the derivative back-ends (read-only).
+        """
+        if self._lifted is None:
+            self._lifted = self._build_lifted()
+        return self._lifted
+
+    def _build_lifted(self) -> LiftedNLP:
         f, g = self._reduced(self.X, self.Z, self.P)
         definitions, names = [], []
         for s in self.solves:

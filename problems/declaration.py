@@ -237,9 +237,10 @@ class Problem:
     def _claim(self, kind: str, name: str) -> None:
         if not isinstance(name, str) or not name:
             raise DeclarationError(f"a {kind} needs a non-empty string name, got {name!r}")
-        taken = {**self.variables, **self.parameters, **self.linear_solves, **self.envelopes}
         if kind == "constraint":
             taken = self.constraints
+        else:
+            taken = {**self.variables, **self.parameters, **self.linear_solves, **self.envelopes}
         if name in taken:
             raise DeclarationError(f"problem '{self.name}': {kind} name '{name}' is already used")
         self._version += 1

@@ -41,6 +41,7 @@ class Registered:
 
 _REGISTRY: dict[str, Registered] = {}
 _BUILTINS_LOADED = False
+_FRAMEWORK_MODULES = ("declaration", "compiled", "registry")  # modules that hold no problems
 
 
 def register(name: str, description: str | None = None) -> Callable[[Factory], Factory]:
@@ -65,7 +66,7 @@ def load_builtins() -> None:
     import wellposed.problems as package
 
     for module in pkgutil.iter_modules(package.__path__):
-        if module.name not in ("declaration", "compiled", "registry"):
+        if module.name not in _FRAMEWORK_MODULES:
             importlib.import_module(f"{package.__name__}.{module.name}")
     _BUILTINS_LOADED = True
 
@@ -100,7 +101,7 @@ def lookup(name: str) -> Registered:
     if name in _REGISTRY:
         return _REGISTRY[name]
     prefix = name.split("/")[0]  # 'stewart/mixed' lives in wellposed.problems.stewart
-    if prefix.isidentifier() and prefix not in ("declaration", "compiled", "registry"):
+    if prefix.isidentifier() and prefix not in _FRAMEWORK_MODULES:
         try:
             importlib.import_module(f"wellposed.problems.{prefix}")
         except ModuleNotFoundError as error:

@@ -123,12 +123,7 @@ def starting_point(compiled: CompiledProblem, init: Any) -> np.ndarray:
     return flat
 
 
-def assess(
-    problem: Problem,
-    compiled: CompiledProblem,
-    x: np.ndarray,
-    tolerance: float = DEFAULT_TOLERANCE,
-) -> tuple[float, float, dict[str, float]]:
+def assess(compiled: CompiledProblem, x: np.ndarray) -> tuple[float, float, dict[str, float]]:
     """Objective, largest violation and per-constraint violations at the flat point ``x``."""
     evaluation = compiled.evaluate(x[None, :])
     violations = compiled.violations(x, evaluation)
@@ -180,7 +175,7 @@ def solve(
         )
     wall_time = time.perf_counter() - started
     status = backend.STATUS_MAP.get(outcome.code, Status.ERROR)
-    objective, violation, violations = assess(problem, compiled, outcome.x, tolerance)
+    objective, violation, violations = assess(compiled, outcome.x)
     return Result(
         problem=problem.name,
         solver=backend.name,
@@ -197,6 +192,6 @@ def solve(
         seed=seed,
         history=outcome.history,
         stats={"code": outcome.code, **outcome.stats},
-        parameters={k: v for k, v in problem.parameter_values().items()},
+        parameters=problem.parameter_values(),
         message=outcome.message or outcome.code,
     )

@@ -25,7 +25,6 @@ from wellposed.errors import UnknownNameError
 from wellposed.solvers.base import Backend, Outcome, register_solver
 from wellposed.solvers.result import Status
 
-# constr_viol_tol well below the 1e-6 the Result checks, so "optimal" is also "feasible".
 _CHECKED_OPTIONS: set[str] = set()  # option sets already known to be valid
 
 
@@ -73,6 +72,7 @@ def check_ipopt_options(ipopt_options: dict[str, Any]) -> None:
     _CHECKED_OPTIONS.add(key)
 
 
+# constr_viol_tol well below the 1e-6 the Result checks, so "optimal" is also "feasible".
 DEFAULTS = {"print_level": 0, "sb": "yes", "max_iter": 3000, "constr_viol_tol": 1e-8}
 MULTIPLIER_LIMIT = 20_000  # multipliers are kept in the Result for warm starts up to this size
 
@@ -121,17 +121,16 @@ class Ipopt(Backend):
         self.build_time = 0.0
         if key not in compiled.cache:
             started = time.perf_counter()
-            nlp = compiled.lifted()
             ipopt_options = {k: v for k, v in options.items() if k != "casadi"}
             casadi_options = {"print_time": False, "record_time": True, **options["casadi"]}
             casadi_options["ipopt"] = ipopt_options
-            solver = ca.nlpsol("ipopt", "ipopt", nlp.as_dict(), casadi_options)
-            compiled.cache[key] = (solver, nlp)
+            solver = ca.nlpsol("ipopt", "ipopt", compiled.lifted().as_dict(), casadi_options)
+            compiled.cache[key] = solver
             self.build_time = time.perf_counter() - started
         return compiled.cache[key]
 
     def run(self, problem, compiled, x0, seed, options, init) -> Outcome:
-        solver, nlp = self._solver(compiled, options)
+        solver, nlp = self._solver(compiled, options), compiled.lifted()
         arguments = {
             "x0": compiled.lift(x0),
             "p": compiled.parameter_vector(),

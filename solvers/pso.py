@@ -218,13 +218,9 @@ class ParticleSwarm(Backend):
                 break
 
         g = _best_index(pf, pv, tol)
-        code = "feasible" if pv[g] <= tol else "infeasible"
-        if penalty_mode:
-            code = (
-                "feasible"
-                if compiled.evaluate(P[g][None, :]).violation[0] <= tol
-                else ("infeasible")
-            )
+        # in penalty mode pv is all zeros: the true violation decides
+        violation = compiled.evaluate(P[g][None, :]).violation[0] if penalty_mode else pv[g]
+        code = "feasible" if violation <= tol else "infeasible"
         return Outcome(
             x=P[g].copy(),
             code=code,

@@ -44,10 +44,6 @@ def _json_safe(value: Any) -> Any:
     return repr(value)
 
 
-def _float(value: Any) -> float:
-    return float(value)  # also parses the "inf" / "nan" strings written by _json_safe
-
-
 # The keys the JSON form always has (the CLI's `solve --json` contract).
 JSON_KEYS = (
     "problem",
@@ -141,15 +137,16 @@ class Result:
         data.pop("success", None)
         data.pop("violated", None)
         data["status"] = Status(data["status"])
-        data["objective"] = _float(data["objective"])
-        data["violation"] = _float(data["violation"])
-        data["violations"] = {k: _float(v) for k, v in data["violations"].items()}
+        # float() also parses the "inf" / "nan" strings written by _json_safe
+        data["objective"] = float(data["objective"])
+        data["violation"] = float(data["violation"])
+        data["violations"] = {k: float(v) for k, v in data["violations"].items()}
         data["x"] = {
             k: (np.asarray(v, dtype=float) if isinstance(v, list) else float(v))
             for k, v in data["x"].items()
         }
         data["history"] = {
-            k: [_float(v) if v is not None else math.nan for v in values]
+            k: [float(v) if v is not None else math.nan for v in values]
             for k, values in data.get("history", {}).items()
         }
         return cls(**data)

@@ -71,14 +71,15 @@ class ScipyMinimize(Backend):
         history: dict[str, list[float]] = {"objective": []}
         calls = {"n": 0}
         settings = {"maxiter": int(options["maxiter"]), **options["options"]}
+
+        def record(intermediate_result):
+            history["objective"].append(float(intermediate_result.fun))
+
         if method in DERIVATIVE_FREE_METHODS:
 
             def objective(x):
                 calls["n"] += 1
                 return float(compiled.evaluate(x[None, :]).objective[0])
-
-            def record(intermediate_result):
-                history["objective"].append(float(intermediate_result.fun))
 
             bounds = so.Bounds(compiled.lower, compiled.upper)
             result = so.minimize(
@@ -93,7 +94,7 @@ class ScipyMinimize(Backend):
             x = result.x
         else:
             x, result = self._with_derivatives(
-                compiled, x0, method, options, settings, history, calls
+                compiled, x0, method, options, settings, record, calls
             )
         return Outcome(
             x=np.clip(np.asarray(x, dtype=float), compiled.lower, compiled.upper),
@@ -110,7 +111,7 @@ class ScipyMinimize(Backend):
         )
 
     @staticmethod
-    def _with_derivatives(compiled, x0, method, options, settings, history, calls):
+    def _with_derivatives(compiled, x0, method, options, settings, record, calls):
         import casadi as ca
 
         nlp = compiled.lifted()
@@ -170,9 +171,6 @@ class ScipyMinimize(Backend):
                             "jac": lambda x, r=rows, s=sign: s * g_jacobian(x)[r],
                         }
                     )
-
-        def record(intermediate_result):
-            history["objective"].append(float(intermediate_result.fun))
 
         lbx = np.where(np.isfinite(nlp.lbx), nlp.lbx, -np.inf)
         ubx = np.where(np.isfinite(nlp.ubx), nlp.ubx, np.inf)

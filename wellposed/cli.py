@@ -11,6 +11,7 @@ from typing import Annotated, Any
 import typer
 
 from wellposed.errors import WellposedError
+from wellposed.studies import regression
 
 app = typer.Typer(
     help="Declare optimisation problems once, solve them with any back-end, reproduce papers.",
@@ -53,7 +54,7 @@ def problems_command(json_out: Annotated[bool, typer.Option("--json")] = False) 
                 "description": entry.description,
                 "options": entry.options(),
                 "variables": {v.name: list(v.shape) for v in problem.variables.values()},
-                "parameters": {k: v for k, v in problem.parameter_values().items()},
+                "parameters": problem.parameter_values(),
                 "constraints": list(problem.constraints),
             }
         )
@@ -173,9 +174,7 @@ def reproduce_command(
 @app.command("regress")
 def regress_command(
     update: Annotated[bool, typer.Option("--update", help="re-baseline deliberately")] = False,
-    folder: Annotated[Path, typer.Option("--dir", help="baseline folder")] = Path(
-        "tests/regression/baselines"
-    ),
+    folder: Annotated[Path, typer.Option("--dir", help="baseline folder")] = regression.DEFAULT_DIR,
     problem: Annotated[str | None, typer.Option(help="only this problem")] = None,
     solver: Annotated[str | None, typer.Option(help="only this solver")] = None,
     from_study: Annotated[
@@ -183,8 +182,6 @@ def regress_command(
     ] = None,
 ) -> None:
     """Check every solver regression baseline (or re-baseline them with --update)."""
-    from wellposed.studies import regression
-
     if from_study is not None:
         from wellposed.studies.baselines import baselines_from_study
 

@@ -131,3 +131,13 @@ def test_lifted_start_is_tight_and_matches_the_reduced_form():
     assert np.max(np.asarray(g).ravel()[rows]) == 0.0  # the start sits on the envelope
     ipopt, swarm = wp.solve(p, "ipopt"), wp.solve(p, "pso", seed=1)
     assert ipopt.success and abs(swarm.objective - ipopt.objective) < 1e-5
+
+
+def test_lifted_form_is_built_once_per_declaration():
+    p = implicit_problem()
+    nlp = p.compiled().lifted()
+    assert p.compiled().lifted() is nlp
+    wp.solve(p, "scipy")
+    assert p.compiled().lifted() is nlp  # the back-ends share it
+    p.subject_to("sum", p.variables["x"].symbol[0] + p.variables["x"].symbol[1], upper=5.0)
+    assert p.compiled().lifted() is not nlp and p.compiled().lifted().g.numel() == nlp.g.numel() + 1
