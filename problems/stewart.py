@@ -364,8 +364,7 @@ def declare(
         force_limit, leg_speed_limit, leg_length_limits: override the platform's limits.
     """
     kinds = ("min_force", "time", "energy", "mixed")
-    if knot_spacing not in ("cosine", "uniform"):
-        raise DeclarationError(f"knot_spacing must be 'cosine' or 'uniform', got {knot_spacing!r}")
+    basis = SplineBasis(int(control_points), knot_spacing=knot_spacing)  # checks both options
     if kind not in kinds:
         raise DeclarationError(f"unknown Stewart problem kind '{kind}' (kinds: {kinds})")
     if energy_form not in ENERGY_FORMS:
@@ -399,7 +398,6 @@ def declare(
     home_det = float(model.jacobian_det(platform.home_pose))
     for name, pose in (("start", move.start), ("end", move.end)):
         _check_end_pose(name, pose, model, margin, singularity_ratio, home_det)
-    basis = SplineBasis(int(control_points), knot_spacing=knot_spacing)
     layout = StewartLayout(
         kind=kind,
         platform=platform,

@@ -148,10 +148,10 @@ def certify(problem: wp.Problem, result: wp.Result) -> Certificate:
 def gap_study(counts: list[int], ipopt_options: dict[str, Any] | None = None) -> list[Certificate]:
     """The time problem with each number of control points (4 samples per knot interval),
     solved by IPOPT from the straight line, each certified by toppra."""
+    ipopt = ipopt_options_for("stewart/time") if ipopt_options is None else ipopt_options
     certificates = []
     for count in counts:
         problem = wp.build("stewart/time", control_points=count, samples=4 * (count + 3) + 1)
-        ipopt = ipopt_options_for("stewart/time") if ipopt_options is None else ipopt_options
         result = wp.solve(problem, "ipopt", **ipopt)
         certificates.append(certify(problem, result))
     return certificates
@@ -247,7 +247,7 @@ def mu_sweep(
         problem="stewart/mixed",
         options=dict(options or {}),
         parameters={"mu": list(mus)},
-        solvers=[{"name": "ipopt", "options": dict(ipopt_options or {})}],
+        solvers=[{"name": "ipopt", "options": dict(ipopt_options)}],
         seeds=[0],
         database=database,
         description="mixed cost over mu, IPOPT from the declared start",
@@ -264,7 +264,7 @@ def mu_sweep(
             best[mu] = (wp.Result.from_json(row["result"]), "study")
         else:  # a failed task: solve it here
             problem.set(mu=mu)
-            best[mu] = (wp.solve(problem, "ipopt", **(ipopt_options or {})), "here")
+            best[mu] = (wp.solve(problem, "ipopt", **ipopt_options), "here")
     study_points = [_sweep_point(problem, mu, *best[mu]) for mu in mus]
     repolished = 0
     for _ in range(rounds if not sweep_monotone(study_points) else 0):
@@ -282,7 +282,7 @@ def mu_sweep(
             other = min(scores, key=scores.get)
             if scores[other] < own.objective - 1e-9 * (1 + abs(own.objective)):
                 repolished += 1
-                result = wp.solve(problem, "ipopt", init=best[other][0], **(ipopt_options or {}))
+                result = wp.solve(problem, "ipopt", init=best[other][0], **ipopt_options)
                 if result.success and result.objective < own.objective:
                     best[mu] = (result, f"mu = {other:.1f} solution")
                     changed = True

@@ -87,11 +87,17 @@ def fastest_feasible_move(
         return motion_profile(model, ruckig_samples(start, end, _limits(model, scale), count))
 
     low, high = 1e-3, 1.0
-    while holds(profile_at(high)) and high < 1e3:
-        low, high = high, 2 * high
-    if not holds(profile_at(low)):
-        return RuckigMove(low, _limits(model, low), profile_at(low), False)
+    kept = None  # the profile at ``low`` once it is known to hold
+    while holds(profile := profile_at(high)) and high < 1e3:
+        low, high, kept = high, 2 * high, profile
+    if kept is None:
+        kept = profile_at(low)
+        if not holds(kept):
+            return RuckigMove(low, _limits(model, low), kept, False)
     for _ in range(iterations):
         middle = np.sqrt(low * high)
-        low, high = (middle, high) if holds(profile_at(middle)) else (low, middle)
-    return RuckigMove(low, _limits(model, low), profile_at(low), True)
+        if holds(profile := profile_at(middle)):
+            low, kept = middle, profile
+        else:
+            high = middle
+    return RuckigMove(low, _limits(model, low), kept, True)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from wellposed.models.stewart.kinematics import (
+    LegGeometry,
     leg_geometry,
     rotation,
     twist_from_rate,
@@ -69,12 +70,24 @@ def leg_motion(
     )
 
 
-def generalised_force(platform: StewartPlatform, pose: ca.SX, rate: ca.SX, accel: ca.SX) -> ca.SX:
-    """``w`` (6,): what ``J^T f`` must equal to move the platform as asked (see module doc)."""
+def generalised_force(
+    platform: StewartPlatform,
+    pose: ca.SX,
+    rate: ca.SX,
+    accel: ca.SX,
+    geometry: LegGeometry | None = None,
+) -> ca.SX:
+    """``w`` (6,): what ``J^T f`` must equal to move the platform as asked (see module doc).
+
+    ``geometry`` is the pose's :func:`leg_geometry` when the caller has it already: sharing it
+    keeps an expression graph that also holds the Jacobian from computing it twice.
+    """
     gravity = ca.DM(platform.gravity)
     velocity, omega = twist_from_rate(pose, rate)
     acceleration, alpha = twist_rate_from_rate(pose, rate, accel)
-    R = rotation(pose[3:6])
+    if geometry is None:
+        geometry = leg_geometry(pose, platform.base_joints, platform.platform_joints)
+    R = geometry.rotation
 
     # platform: Newton-Euler about its centre of mass, moved to the platform origin
     com_arm = ca.mtimes(R, ca.DM(platform.platform_com))
@@ -90,7 +103,6 @@ def generalised_force(platform: StewartPlatform, pose: ca.SX, rate: ca.SX, accel
 
     cylinder, piston = platform.cylinder, platform.piston
     leg_inertia = cylinder.transverse_inertia + piston.transverse_inertia
-    geometry = leg_geometry(pose, platform.base_joints, platform.platform_joints)
     for arm, s, length in zip(geometry.arms, geometry.units, geometry.lengths, strict=True):
         leg = leg_motion(arm, s, length, velocity, omega, acceleration, alpha)
         cylinder_force = cylinder.mass * (cylinder.com_distance * leg.axis_accel - gravity)

@@ -62,7 +62,7 @@ class StewartModel:
         jacobian = twist_jacobian(geometry)
         determinant = jacobian_det(geometry)
         c1 = ca.diagcat(ca.SX.eye(3), angular_velocity_map(pose[3:6]))
-        w = generalised_force(self.platform, pose, rate, accel)
+        w = generalised_force(self.platform, pose, rate, accel, geometry)
         zero = ca.SX.zeros(6)
         w_static = ca.substitute(w, ca.vertcat(rate, accel), ca.vertcat(zero, zero))
         w_no_accel = ca.substitute(w, accel, zero)

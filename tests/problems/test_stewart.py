@@ -234,6 +234,8 @@ def test_infeasible_limits_are_named():
         wp.build("stewart/time", move=Move(start, turned), **SMALL)
     with pytest.raises(UnknownNameError, match="no option 'speed'"):
         wp.build("stewart/time", speed=1.0)
+    with pytest.raises(DeclarationError, match="knot_spacing must be 'uniform' or 'cosine'"):
+        wp.build("stewart/time", knot_spacing="random", **SMALL)
 
 
 def test_too_slow_legs_give_an_infeasible_status_that_says_where():
