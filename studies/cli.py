@@ -47,14 +47,14 @@ def user_errors(command: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
-def _open(target: Path, database: Path | None, create: bool = False):
+def _open(target: Path, database: Path | None):
     """(study name, StudyDatabase) from a TOML file or a database file."""
     from wellposed.studies.storage import StorageError, StudyDatabase
     from wellposed.studies.study import load_study
 
     if target.suffix == ".toml":
         study = load_study(target)
-        return study.name, StudyDatabase(study.database_path(database), study.name, create=create)
+        return study.name, StudyDatabase(study.database_path(database), study.name, create=False)
     if not target.is_file():
         raise StorageError(f"'{target}' is neither a study TOML file nor a database")
     import sqlite3

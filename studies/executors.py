@@ -235,7 +235,7 @@ class WorkerProcess:
             env=environment,
             close_fds=True,
         )
-        self.label = f"{os.uname().nodename}:{self.process.pid}"
+        self.label = process_label(self.process.pid)
         self.ready = False  # True once the child has said it finished starting
 
     def fileno(self) -> int:

@@ -366,5 +366,6 @@ def _frame_columns(records: list[dict[str, Any]], include_result: bool) -> list[
     return base + extra
 
 
-def process_label() -> str:
-    return f"{socket.gethostname()}:{os.getpid()}"
+def process_label(pid: int | None = None) -> str:
+    """``host:pid`` of a worker process (this one by default)."""
+    return f"{socket.gethostname()}:{os.getpid() if pid is None else pid}"

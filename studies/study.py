@@ -512,7 +512,7 @@ class Study:
             StudyError: a value the problem or solver refuses (shape, mismatch...).
         """
         from wellposed.problems import registry
-        from wellposed.solvers.base import get_solver
+        from wellposed.solvers.base import get_solver, solver_names
 
         def named(error: WellposedError) -> WellposedError:
             return type(error)(f"{self.where}: {error}")
@@ -554,7 +554,7 @@ class Study:
                         f"{self.where}: parameter '{name}' = {value!r}: {error}"
                     ) from None
             problem.set(**{name: default})
-        known_solvers = _solver_names()
+        known_solvers = solver_names()
         compiled = None
         for spec in self.solvers:
             if spec.name not in known_solvers:
@@ -582,12 +582,6 @@ def _accepts_any_keyword(factory: Any) -> bool:
     import inspect
 
     return any(p.kind == p.VAR_KEYWORD for p in inspect.signature(factory).parameters.values())
-
-
-def _solver_names() -> list[str]:
-    from wellposed.solvers.base import solver_names
-
-    return solver_names()
 
 
 def _check_ipopt_options(solver: str, declared: Mapping[str, Any]) -> None:

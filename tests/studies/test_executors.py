@@ -9,7 +9,13 @@ import textwrap
 
 import pytest
 
-from wellposed.studies.executors import ExecutorError, LocalExecutor, execute, run_study
+from wellposed.studies.executors import (
+    ExecutorError,
+    LocalExecutor,
+    WorkerProcess,
+    execute,
+    run_study,
+)
 from wellposed.studies.storage import ForeignDatabaseError, StudyDatabase
 from wellposed.studies.study import Study, Task
 
@@ -169,6 +175,16 @@ def test_a_reused_worker_resets_parameters_between_tasks(factory):
     assert shifted.state == plain.state == "done"
     assert shifted.result["x"]["x"] == pytest.approx([1.75, 1.75])
     assert plain.result["x"]["x"] == pytest.approx([1.0, 1.0])
+
+
+def test_a_worker_process_is_named_as_its_outcomes_name_it(factory):
+    worker = WorkerProcess(factory)
+    try:
+        outcome, reusable = worker.run_one(Task(factory, {}, {}, "ipopt", {}, 0).payload(), 60.0)
+    finally:
+        worker.close()
+    assert reusable and outcome.state == "done"
+    assert outcome.worker == worker.label  # a crash or timeout row names the same worker
 
 
 def test_progress_bar_shows_done_failed_remaining_and_eta(tmp_path, factory):
