@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 import wellposed as wp
+from wellposed.models import scorbot as sb
 from wellposed.models.human_arm import HumanArm
 from wellposed.models.scorbot import Scorbot
 from wellposed.problems.scorbot import set_frame
@@ -68,7 +69,7 @@ def per_frame(runs: dict, robot: Scorbot, settings: PipelineSettings, declared_f
 
 
 def pieces(robot: Scorbot, repeats: int) -> dict:
-    q = robot.home_configuration(np.array([0.3363, -0.2182, 0.0505]))
+    q = robot.home_configuration(sb.PICK)
     started = time.perf_counter()
     for _ in range(repeats):
         robot.task_jacobian(q)

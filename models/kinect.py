@@ -281,13 +281,10 @@ def elbow_from_hand(
     lowest = down - (axis @ down)[:, None] * axis
     lowest /= np.linalg.norm(lowest, axis=1, keepdims=True)
     outward = np.cross(axis, lowest)  # completes the circle's frame
+    # outward must point to -y for positive swivel on a forward reach
+    outward[outward[:, 1] > 0] *= -1.0
     swivel = np.broadcast_to(swivel, distance.shape)
     direction = np.cos(swivel)[:, None] * lowest + np.sin(swivel)[:, None] * outward
-    # outward must point to -y for positive swivel on a forward reach
-    flip = outward[:, 1] > 0
-    direction[flip] = (
-        np.cos(swivel[flip])[:, None] * lowest[flip] - np.sin(swivel[flip])[:, None] * outward[flip]
-    )
     return along[:, None] * axis + radius[:, None] * direction, hand
 
 
@@ -327,8 +324,8 @@ def synthetic_demonstration(
     shoulder_k = np.asarray(demonstrator.shoulder_in_kinect, float) + sway
     truth = {
         "shoulder": shoulder_k.copy(),
-        "elbow": shoulder_k + elbow_s @ K_R_S.T,
-        "hand": shoulder_k + hand_s @ K_R_S.T,
+        "elbow": _to_kinect(elbow_s, shoulder_k),
+        "hand": _to_kinect(hand_s, shoulder_k),
         "hand_S": hand_s.copy(),
         "time": time.copy(),
     }

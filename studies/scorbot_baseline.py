@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from wellposed.models.scorbot import Scorbot
+from wellposed.studies.teleoperation import check_frame
 
 
 class BaselineMapper:
@@ -47,24 +48,24 @@ class BaselineMapper:
     def solve(
         self, target: np.ndarray, theta_current: np.ndarray, dt: float
     ) -> tuple[np.ndarray, bool, str]:
-        """``(theta, executed, reason)``; a rejected point returns ``theta_current``."""
-        from wellposed.studies.teleoperation import check_frame
+        """``(theta, executed, reason)``; a rejected point returns ``theta_current``.
 
+        Reasons in the order checked: ``diverged``, then :func:`check_frame`'s ``singular``
+        and ``joint_limit``, then ``joint_speed``, then its pose reasons.
+        """
         self.elapsed += dt
-        robot = self.robot
         theta = self.newton(np.asarray(target, dtype=float), theta_current)
-        reason = ""
         if not np.isfinite(theta).all():
             reason = "diverged"
-        elif robot.smallest_singular_value(theta) < self.settings.singular_value_threshold:
-            reason = "singular"
-        elif not robot.within_limits(theta):
-            reason = "joint_limit"
-        elif np.any(np.abs(theta - theta_current) > robot.velocity_limit * self.elapsed + 1e-12):
-            reason = "joint_speed"
         else:
-            ok, why = check_frame(robot, theta, target, self.settings)
-            reason = "" if ok else why
+            ok, reason = check_frame(self.robot, theta, target, self.settings)
+            speed = self.robot.velocity_limit * self.elapsed + 1e-12
+            if reason not in ("singular", "joint_limit") and np.any(
+                np.abs(theta - theta_current) > speed
+            ):
+                reason = "joint_speed"
+            elif ok:
+                reason = ""
         if reason:
             return np.asarray(theta_current, dtype=float).copy(), False, reason
         self.elapsed = 0.0

@@ -115,10 +115,18 @@ def feasibility_set(
     count: int, seed: int, robot: Scorbot, human: HumanArm, noise: KinectNoise | None = None
 ) -> list[Demonstration]:
     """Section 4.1: fixed pick (33.63, -21.82, 5.05) cm and place, home position 3."""
-    start = home_pose(robot, sb.HOME_POSITIONS[2])
+    start, workspace = home_pose(robot, sb.HOME_POSITIONS[2]), calibrated_map(robot, human)
     return [
         make_demonstration(
-            f"feasibility-{i + 1}", seed + i, robot, human, start, sb.PICK, sb.PLACE, noise=noise
+            f"feasibility-{i + 1}",
+            seed + i,
+            robot,
+            human,
+            start,
+            sb.PICK,
+            sb.PLACE,
+            noise=noise,
+            workspace=workspace,
         )
         for i in range(count)
     ]
@@ -128,7 +136,7 @@ def case1_set(
     per_pair: int, seed: int, robot: Scorbot, human: HumanArm, noise: KinectNoise | None = None
 ) -> list[Demonstration]:
     """Table 2: three pick/goal pairs from home position 3."""
-    start = home_pose(robot, sb.HOME_POSITIONS[2])
+    start, workspace = home_pose(robot, sb.HOME_POSITIONS[2]), calibrated_map(robot, human)
     return [
         make_demonstration(
             f"case1-pair{p + 1}-{i + 1}",
@@ -139,6 +147,7 @@ def case1_set(
             pick,
             place,
             noise=noise,
+            workspace=workspace,
         )
         for p, (pick, place) in enumerate(sb.CASE1_PAIRS)
         for i in range(per_pair)
@@ -149,6 +158,7 @@ def case2_set(
     per_home: int, seed: int, robot: Scorbot, human: HumanArm, noise: KinectNoise | None = None
 ) -> list[Demonstration]:
     """Table 3: five robot home positions (home 2 is the stretched, singular pose)."""
+    workspace = calibrated_map(robot, human)
     out = []
     for h, position in enumerate(sb.HOME_POSITIONS):
         start = home_pose(robot, position)
@@ -162,6 +172,7 @@ def case2_set(
                 sb.PICK,
                 sb.PLACE,
                 noise=noise,
+                workspace=workspace,
             )
             for i in range(per_home)
         ]

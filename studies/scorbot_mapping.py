@@ -138,7 +138,7 @@ class FastFrameMapper:
         )
 
     # ------------------------------------------------------------------ pieces
-    def _qp_data(self, theta_lin, theta_prev, target, sides, relax):
+    def _qp_data(self, theta_lin, theta_prev, target, sides, box, relax):
         robot, s = self.robot, self.settings
         jacobian = robot.task_jacobian(theta_lin)
         residual = self.weights * (target - robot.task_vector(theta_lin))
@@ -150,11 +150,9 @@ class FastFrameMapper:
         a_values[self._a_box] = 1.0
         a_values[self._a_elbow] = sides[0]
         a_values[self._a_radial] = sides[1] * radial_gradient[self._radial_columns]
-        low_box = np.maximum(robot.lower, theta_prev - self.speed * self._dt) - theta_lin
-        high_box = np.minimum(robot.upper, theta_prev + self.speed * self._dt) - theta_lin
         lower = np.empty(7)
         upper = np.full(7, math.inf)
-        lower[:5], upper[:5] = low_box, high_box
+        lower[:5], upper[:5] = box[0] - theta_lin, box[1] - theta_lin
         if relax:
             lower[5:] = -math.inf
         else:
@@ -162,16 +160,21 @@ class FastFrameMapper:
             lower[ROW_RADIAL] = s.radial_margin - sides[1] * robot.radial_reach(theta_lin)
         return hessian[self._p_rows, self._p_cols], gradient, a_values, lower, upper
 
-    def _active(self, theta, theta_prev) -> list[str]:
+    def _solve_qp(self, theta_lin, theta_prev, target, sides, box, relax):
+        px, q, ax, lower, upper = self._qp_data(theta_lin, theta_prev, target, sides, box, relax)
+        self._solver.update(q=q, l=lower, u=upper, Px=px, Ax=ax)
+        return self._solver.solve(raise_error=False)
+
+    def _active(self, theta, theta_prev, dt, sides) -> list[str]:
         robot, s = self.robot, self.settings
         tol = 1e-7
         active = []
         if np.any(theta <= robot.lower + tol) or np.any(theta >= robot.upper - tol):
             active.append("joint_limit")
         step = np.abs(theta - theta_prev)
-        if np.any(step >= self.speed * self._dt - tol):
+        if np.any(step >= self.speed * dt - tol):
             active.append("joint_speed")
-        elbow_side, radial_side = singularity_sides(theta_prev, s.elbow_margin)
+        elbow_side, radial_side = sides
         if elbow_side * theta[2] <= s.elbow_margin + tol:
             active.append("elbow_margin")
         if radial_side * robot.radial_reach(theta) <= s.radial_margin + tol:
@@ -196,30 +199,28 @@ class FastFrameMapper:
         started = time.perf_counter()
         target = np.asarray(target, dtype=float)
         theta_prev = np.asarray(theta_prev, dtype=float)
-        self._dt = float(dt)
+        dt = float(dt)
         sides = singularity_sides(theta_prev, self.settings.elbow_margin)
+        box = (  # joint limits and this frame's speed limits
+            np.maximum(self.robot.lower, theta_prev - self.speed * dt),
+            np.minimum(self.robot.upper, theta_prev + self.speed * dt),
+        )
         theta = theta_prev.copy()
         relax = False
         qp_iterations, used = 0, 0
         status = "solved"
         for used in range(1, (iterations or self.iterations) + 1):
-            px, q, ax, lower, upper = self._qp_data(theta, theta_prev, target, sides, relax)
-            self._solver.update(q=q, l=lower, u=upper, Px=px, Ax=ax)
-            result = self._solver.solve(raise_error=False)
+            result = self._solve_qp(theta, theta_prev, target, sides, box, relax)
             qp_iterations += int(result.info.iter)
             status = str(result.info.status)
             if status not in OSQP_STATUS_SOLVED and not relax:
                 relax = True  # drop the singularity rows and try the frame again
-                px, q, ax, lower, upper = self._qp_data(theta, theta_prev, target, sides, relax)
-                self._solver.update(q=q, l=lower, u=upper, Px=px, Ax=ax)
-                result = self._solver.solve(raise_error=False)
+                result = self._solve_qp(theta, theta_prev, target, sides, box, relax)
                 qp_iterations += int(result.info.iter)
                 status = str(result.info.status)
             if status not in OSQP_STATUS_SOLVED:
-                box_low = np.maximum(self.robot.lower, theta_prev - self.speed * dt)
-                box_high = np.minimum(self.robot.upper, theta_prev + self.speed * dt)
                 return MappingSolution(
-                    np.clip(theta_prev, box_low, box_high),
+                    np.clip(theta_prev, *box),
                     status,
                     used,
                     qp_iterations,
@@ -237,6 +238,6 @@ class FastFrameMapper:
             used,
             qp_iterations,
             relax,
-            self._active(theta, theta_prev),
+            self._active(theta, theta_prev, dt, sides),
             time.perf_counter() - started,
         )

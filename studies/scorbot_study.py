@@ -81,8 +81,7 @@ def evaluate(
                 robot, run, demonstration.pick, demonstration.place
             )
             if reproduce:
-                path = executed_joint_path(run.theta, run.executed)
-                timed = retime(robot, path) if path.shape[0] >= 2 else None
+                timed = retime(robot, executed_joint_path(run.theta, run.executed))
                 result.retimed[method] = timed
                 result.scores[method] = score(robot, timed) if timed is not None else None
         results.append(result)

@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import BSpline, make_lsq_spline
 
+from wellposed.models import scorbot as sb
 from wellposed.models.human_arm import HumanArm
 from wellposed.models.kinect import K_R_S, SkeletonStream
 from wellposed.models.scorbot import Scorbot
@@ -455,8 +456,6 @@ class WorkspaceMap:
         yaw: float = 0.0,
     ) -> WorkspaceMap:
         """The map for two arms, a start pairing, and a yaw of ``S`` about the robot's z."""
-        from wellposed.models import scorbot as sb
-
         scale = (sb.A2 + sb.A3 + sb.D5) / human.reach
         c, s = math.cos(yaw), math.sin(yaw)
         rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

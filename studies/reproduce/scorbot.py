@@ -324,7 +324,7 @@ def reproduce(quick: bool = True, out: Path = Path("out/scorbot")) -> Report:
     )
 
     # ---------------------------------------------------------------- MuJoCo
-    tracked = None
+    tracked, selected = None, feasibility[0]  # selected: the figures' demonstration too
     if scores:
         selected = next(r for r in feasibility if r.name == shortest)
         tracked = simulate_in_mujoco(robot, selected.retimed["qp"])
@@ -425,11 +425,7 @@ def reproduce(quick: bool = True, out: Path = Path("out/scorbot")) -> Report:
     )
 
     # ---------------------------------------------------------------- figures
-    figure_source = (
-        next((r for r in feasibility if r.name == shortest), feasibility[0])
-        if (scores)
-        else feasibility[0]
-    )
+    figure_source = selected
     report.figure(plot_paths(figure_source, robot, out / "paths_3d.png"))
     if figure_source.retimed.get("qp") is not None:
         report.figure(

@@ -12,6 +12,7 @@ from wellposed.models import scorbot as sb
 from wellposed.models.human_arm import HumanArm
 from wellposed.models.kinect import K_R_S, KinectNoise, SkeletonStream
 from wellposed.models.scorbot import Scorbot
+from wellposed.studies.scorbot_baseline import BaselineMapper
 from wellposed.studies.scorbot_demonstrations import (
     HUMAN_START,
     calibrated_map,
@@ -215,6 +216,34 @@ def test_check_frame_reasons() -> None:
     outside = theta.copy()
     outside[1] = ROBOT.upper[1] + 0.1
     assert check_frame(ROBOT, outside, ROBOT.task_vector(outside), SETTINGS)[1] == "joint_limit"
+
+
+def test_baseline_reasons_come_in_their_order() -> None:
+    """Diverged, then singular and joint limit, then joint speed, then the pose checks."""
+    home = ROBOT.home_configuration(sb.HOME_POSITIONS[2])
+    mapper = BaselineMapper(ROBOT, SETTINGS)
+
+    def answer(theta, target=None):
+        mapper.newton = lambda goal, start: np.array(theta, dtype=float)
+        target = ROBOT.task_vector(theta) if target is None else target
+        return mapper.solve(target, home, 0.01)
+
+    executed = answer(home)
+    assert executed[1:] == (True, "executed") and np.array_equal(executed[0], home)
+    far = home + np.array([0.3, 0.0, 0.0, 0.0, 0.3])  # inside the limits, too fast
+    outside = far.copy()
+    outside[4] = ROBOT.upper[4] + 0.1
+    for theta, target, reason in (
+        (far, None, "joint_speed"),
+        (far, ROBOT.task_vector(far) + np.array([0.05, 0, 0, 0, 0]), "joint_speed"),
+        (np.zeros(5), None, "singular"),
+        (outside, None, "joint_limit"),
+        (np.full(5, np.nan), ROBOT.task_vector(home), "diverged"),
+        (home, ROBOT.task_vector(home) + np.array([0.05, 0, 0, 0, 0]), "out_of_reach"),
+    ):
+        theta_out, ok, why = answer(theta, target)
+        assert (ok, why) == (False, reason)
+        np.testing.assert_array_equal(theta_out, home)
 
 
 # ---------------------------------------------------------------------- whole streams
