@@ -473,7 +473,6 @@ def synthesize_demonstration(
         pause = _draw(style_rng, k.hesitant_pause)
         correction = _draw(style_rng, k.hesitant_correction)
         total = primary + pause + correction
-        parameters.update(primary=primary, pause=pause, correction=correction)
     elif style == "overshoot":
         total = duration * k.overshoot_slowdown
     elif style == "late_grip":

@@ -272,11 +272,14 @@ class ReachPlan:
     def arrival_time(self, tolerance: float) -> np.ndarray:
         """``(B,)`` first time the hand comes within ``tolerance`` of the goal and stays (s);
         NaN where it never does."""
-        inside = self.position_error() <= tolerance
-        stays = np.flip(np.logical_and.accumulate(np.flip(inside, axis=1), axis=1), axis=1)
-        reached = stays.any(axis=1)
-        first = np.argmax(stays, axis=1)
-        return np.where(reached, self.time[first], np.nan)
+        return time_of_arrival(self.time, self.position_error() <= tolerance)
+
+
+def time_of_arrival(time: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """``(...)``: the first of ``time`` ``(T,)`` from which ``inside`` ``(..., T)`` holds to
+    the end; NaN where it does not hold at the last sample."""
+    stays = np.flip(np.logical_and.accumulate(np.flip(inside, axis=-1), axis=-1), axis=-1)
+    return np.where(stays.any(axis=-1), time[np.argmax(stays, axis=-1)], np.nan)
 
 
 def plan_towards_desired(

@@ -21,6 +21,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from wellposed.errors import WellposedError
+from wellposed.models.next_state_planner import time_of_arrival
 from wellposed.problems.nsp import ROBOT_GRASP
 from wellposed.studies.nsp_experiment2 import Experiment2Result, ReachingScenario
 
@@ -46,12 +47,6 @@ def path_deviation(executed: np.ndarray, demonstrated: np.ndarray) -> float:
     """Mean distance (m) of executed points ``(T, 3)`` to the demonstrated path ``(N, 3)``."""
     distance, _ = cKDTree(np.asarray(demonstrated, dtype=float)).query(np.asarray(executed, float))
     return float(np.mean(distance))
-
-
-def _arrival(positions: np.ndarray, goal: np.ndarray, dt: float, tolerance: float) -> float:
-    inside = np.linalg.norm(positions - goal, axis=1) <= tolerance
-    stays = np.flip(np.logical_and.accumulate(np.flip(inside)))
-    return float(np.argmax(stays) * dt) if stays.any() else float("nan")
 
 
 @dataclass(frozen=True)
@@ -113,7 +108,8 @@ def dmp_baseline(
         dmp.execution_time_ = estimated
         dmp.configure(start_y=starts[o], goal_y=goal)
         _, positions = dmp.open_loop(run_t=2.0 * estimated)
-        arrival = _arrival(positions, goal, dt, experiment.tolerance)
+        inside = np.linalg.norm(positions - goal, axis=1) <= experiment.tolerance
+        arrival = float(time_of_arrival(np.arange(len(positions)) * dt, inside))
         dmp_success.append(
             bool(np.isfinite(arrival) and arrival < experiment.time_factor * estimated)
         )

@@ -158,7 +158,7 @@ class ReachingScenario:
     def start_states(self) -> np.ndarray:
         """The robot's home hand state relative to every object, ``(objects, 7)``."""
         pose = self.robot.forward_kinematics(self.start_joints)
-        opening = float(np.mean([d.hand_states()[0, 0] for d in self.demonstrations]))
+        opening = float(np.mean([d.gripper[0] for d in self.demonstrations]))
         return np.vstack(
             [
                 hand_states(pose[None, :3, 3], pose[None, :3, :3], [opening], c, r)
@@ -247,12 +247,18 @@ def reproduce_demonstrations(
     states the model's ``H*(d*(t))`` rescaled to the Fitts time of the demonstration's own
     amplitude. Returns ``(success (models,), arrival / MT (models,))`` by the paper's criterion.
     """
+    return _replayer(scenario, dt, time_factor, tolerance)(stiffness)
+
+
+def _replayer(
+    scenario: ReachingScenario, dt: float, time_factor: float = 1.5, tolerance: float = 0.01
+):
+    """:func:`reproduce_demonstrations` as a function of the stiffness alone, its starts, goals,
+    Fitts times and desired states (which do not depend on the stiffness) computed once."""
     starts = np.array([d.hand_states()[0] for d in scenario.demonstrations])
     goals = np.array([m.final_state for m in scenario.models])
     amplitude = np.linalg.norm(starts[:, 1:4] - goals[:, 1:4], axis=1)
-    estimated = scenario.fitts.movement_time(amplitude, OBJECT_WIDTH)
-    if np.any(estimated <= 0):
-        raise DeclarationError("experiment 2: Fitts' law predicts a non-positive motion time")
+    estimated = _robot_motion_time(scenario, amplitude)
     steps = int(np.ceil(2.0 * estimated.max() / dt))
     desired = np.concatenate(
         [
@@ -260,11 +266,23 @@ def reproduce_demonstrations(
             for i, m in enumerate(scenario.models)
         ]
     )
-    plan = plan_towards_desired(
-        starts, goals, desired, 4.0 * stiffness, scenario.schedule(stiffness), dt, estimated
-    )
-    arrival = plan.arrival_time(tolerance)
-    return np.isfinite(arrival) & (arrival < time_factor * estimated), arrival / estimated
+
+    def replay(stiffness: float) -> tuple[np.ndarray, np.ndarray]:
+        plan = plan_towards_desired(
+            starts, goals, desired, 4.0 * stiffness, scenario.schedule(stiffness), dt, estimated
+        )
+        arrival = plan.arrival_time(tolerance)
+        return np.isfinite(arrival) & (arrival < time_factor * estimated), arrival / estimated
+
+    return replay
+
+
+def _robot_motion_time(scenario: ReachingScenario, amplitude: np.ndarray) -> np.ndarray:
+    """Fitts' law of the scenario at the given amplitudes (s), which must come out positive."""
+    estimated = scenario.fitts.movement_time(amplitude, OBJECT_WIDTH)
+    if np.any(estimated <= 0):
+        raise DeclarationError("experiment 2: Fitts' law predicts a non-positive motion time")
+    return estimated
 
 
 def calibrate_planner_gains(
@@ -288,17 +306,18 @@ def calibrate_planner_gains(
     2's objects never enter; a demonstration whose model cannot be reproduced at all (its end
     missed by more than the tolerance) does not hold the planner back.
     """
-    reproducible, _ = reproduce_demonstrations(scenario, fastest, dt)
+    replay = _replayer(scenario, dt)
+    reproducible, _ = replay(fastest)
     low, high = math.log(slowest), math.log(fastest)
     while high - low > math.log1p(rtol):
         middle = 0.5 * (low + high)
-        reproduced, _ = reproduce_demonstrations(scenario, math.exp(middle), dt)
+        reproduced, _ = replay(math.exp(middle))
         if np.all(reproduced[reproducible]):
             high = middle
         else:
             low = middle
     stiffness = math.exp(high)
-    reproduced, ratio = reproduce_demonstrations(scenario, stiffness, dt)
+    reproduced, ratio = replay(stiffness)
     return PlannerGains(4.0 * stiffness, stiffness, reproduced, reproducible, ratio)
 
 
@@ -373,9 +392,7 @@ def plan_experiment2(
     objects = len(starts)
     goal = ROBOT_GRASP.copy()
     amplitude = np.linalg.norm(starts[:, 1:4] - goal[1:4], axis=1)
-    estimated = scenario.fitts.movement_time(amplitude, OBJECT_WIDTH)
-    if np.any(estimated <= 0):
-        raise DeclarationError("experiment 2: Fitts' law predicts a non-positive motion time")
+    estimated = _robot_motion_time(scenario, amplitude)
     steps = int(np.ceil(horizon_factor * estimated.max() / dt))
     desired = []
     for model in scenario.models:

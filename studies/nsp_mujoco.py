@@ -87,6 +87,9 @@ def execute_in_mujoco(
         )
     if not np.isfinite(q_reference).all():
         raise DeclarationError("MuJoCo execution: the joint reference is not finite")
+    steps_per_sample = round(dt / timestep)
+    if abs(steps_per_sample * timestep - dt) > 1e-12:
+        raise DeclarationError(f"MuJoCo execution: dt = {dt} is not a multiple of {timestep}")
     hold = round(settle / dt)
     if hold:
         q_reference = np.vstack([q_reference, np.repeat(q_reference[-1:], hold, axis=0)])
@@ -98,9 +101,6 @@ def execute_in_mujoco(
     data.qpos[:] = q_reference[0]
     data.qvel[:] = 0.0
     mujoco.mj_forward(model, data)
-    steps_per_sample = round(dt / timestep)
-    if abs(steps_per_sample * timestep - dt) > 1e-12:
-        raise DeclarationError(f"MuJoCo execution: dt = {dt} is not a multiple of {timestep}")
     samples = q_reference.shape[0]
     q_out = np.empty_like(q_reference)
     positions = np.empty((samples, 3))

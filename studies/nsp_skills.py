@@ -26,7 +26,12 @@ import wellposed as wp
 from wellposed.models.demonstrations import Demonstration
 from wellposed.models.fuzzy.reach_models import ReachModel, fit_reach_model
 from wellposed.models.hand_state import hand_poses, hand_states, homogeneous
-from wellposed.models.next_state_planner import ReachPlan, TimeSchedule, plan_time_scheduled
+from wellposed.models.next_state_planner import (
+    ReachPlan,
+    TimeSchedule,
+    plan_time_scheduled,
+    time_of_arrival,
+)
 from wellposed.models.q_learning import QFunction, ReachReward, reach_reward
 from wellposed.problems.nsp import ROBOT_GRASP, ChapterScenario
 from wellposed.solvers.result import Result
@@ -177,9 +182,7 @@ def execute_skill(
         executed[:steps, 1:4], plan.desired[0, :, 1:4], scenario.dt, success, overshoot,
         scenario.weights,
     )  # fmt: skip
-    inside = error <= GRASP_TOLERANCE
-    stays = np.flip(np.logical_and.accumulate(np.flip(inside)))
-    arrival = float(plan.time[np.argmax(stays)]) if stays.any() else float("nan")
+    arrival = float(time_of_arrival(plan.time, error <= GRASP_TOLERANCE))
     return SkillExecution(
         model.name, plan, trajectory.q, trajectory.feasible, executed, tool_positions,
         tool_rotations, reward, arrival, tracking,

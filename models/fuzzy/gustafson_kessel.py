@@ -201,7 +201,6 @@ def gustafson_kessel(
         eigval, eigvec = np.linalg.eigh(cov)
         floor = eigval[:, -1:] / condition_limit
         eigval = np.maximum(eigval, np.maximum(floor, 1e-12))
-        cov = np.einsum("cij,cj,ckj->cik", eigvec, eigval, eigvec)
         det = np.prod(eigval, axis=1)
         inverse = np.einsum("cij,cj,ckj->cik", eigvec, 1.0 / eigval, eigvec)
         norm = ((rho * det) ** (1.0 / dims))[:, None, None] * inverse
@@ -215,6 +214,7 @@ def gustafson_kessel(
 
     objective = float(np.sum(u**fuzziness * d2))
     _check_not_collapsed(centers, u)
+    cov = np.einsum("cij,cj,ckj->cik", eigvec, eigval, eigvec)  # the regularised covariances
     # back to the data's units: z = (x - mean) / scale, so F_x = S F_z S and A_x = S^-1 A_z S^-1
     s = np.diag(scale)
     s_inv = np.diag(1.0 / scale)

@@ -251,6 +251,7 @@ def _experiment2(report: Report, out: Path, quick: bool) -> None:
     gains = scenario.planner_gains()
     styles = list(_style_of(scenario.demonstrations).values())
     rates, variances = result.success_rate(), result.duration_variance()
+    rate_by_style = _by_style(styles, rates)
     report.row(
         "experiment 2", "planner gains alpha, k (calibrated on the demonstrations)", None,
         f"alpha = {gains.alpha:.3f}, k = {gains.stiffness:.3f}", "",
@@ -282,7 +283,7 @@ def _experiment2(report: Report, out: Path, quick: bool) -> None:
         f"{int(late.sum())} / {int((~np.isfinite(result.arrival)).sum())}", "",
         "late: within 0.01 m only after 1.5 x MT_robot",
     )  # fmt: skip
-    for style, rate in _by_style(styles, rates).items():
+    for style, rate in rate_by_style.items():
         count = styles.count(style)
         report.row(
             "experiment 2 by style", f"{style} ({count} model{'s' * (count > 1)})", None,
@@ -331,11 +332,10 @@ def _experiment2(report: Report, out: Path, quick: bool) -> None:
         )  # fmt: skip
     report.check(
         "experiment2_styles_matter",
-        bool(np.ptp(rates) >= 0.5)
-        and _by_style(styles, rates).get("hesitant", 0.0) < _by_style(styles, rates)["clean"],
+        bool(np.ptp(rates) >= 0.5) and rate_by_style.get("hesitant", 0.0) < rate_by_style["clean"],
         "per-model success rates "
         + f"{100 * rates.min():.0f}-{100 * rates.max():.0f} %; "
-        + ", ".join(f"{k} {100 * v:.0f} %" for k, v in _by_style(styles, rates).items()),
+        + ", ".join(f"{k} {100 * v:.0f} %" for k, v in rate_by_style.items()),
     )
     report.figure(
         nsp_figures.experiment2_rates(

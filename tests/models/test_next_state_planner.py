@@ -16,6 +16,7 @@ from wellposed.models.next_state_planner import (
     plan_distance_scheduled,
     plan_time_scheduled,
     poles,
+    time_of_arrival,
 )
 
 
@@ -128,6 +129,19 @@ def test_time_scheduled_reach_ends_at_the_goal(slow_model):
     line = np.linspace(start[1:4], goal[1:4], n)
     straight = np.linalg.norm(line - plan.desired[0, :n, 1:4], axis=1)
     assert follow[n // 2 :].mean() < straight[n // 2 :].mean()
+
+
+def test_time_of_arrival_is_the_first_time_inside_for_good():
+    time = np.arange(6) * 0.1
+    inside = np.array(
+        [
+            [False, True, False, True, True, True],  # leaves once, then stays
+            [True, True, True, True, True, False],  # out at the end: never arrived
+            [True, True, True, True, True, True],
+        ]
+    )
+    assert np.array_equal(time_of_arrival(time, inside), [time[3], np.nan, 0.0], equal_nan=True)
+    assert float(time_of_arrival(time, inside[0])) == time[3]  # one path: a scalar
 
 
 def test_batched_plans_equal_single_plans():

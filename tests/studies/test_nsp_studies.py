@@ -107,6 +107,8 @@ def test_mujoco_tracks_a_joint_trajectory(chapter):
     assert np.all(run.peak_torque <= chapter.robot.effort_limit + 1e-9)
     with pytest.raises(DeclarationError):
         execute_in_mujoco(chapter.robot, q[:, :5], 0.01)
+    with pytest.raises(DeclarationError, match="not a multiple"):
+        execute_in_mujoco(chapter.robot, q, 0.0105)
 
 
 def test_table1_robot_skill_beats_its_human_source(chapter):
