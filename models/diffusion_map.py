@@ -68,16 +68,6 @@ def _median_neighbour_distance(distances: np.ndarray) -> float:
     return _positive(float(np.median(np.partition(distances, k, axis=1)[:, k])))
 
 
-def default_bandwidth(points: np.ndarray) -> float:
-    """The default ``tau``: median distance from a point to its 5th nearest neighbour."""
-    points = np.atleast_2d(np.asarray(points, dtype=float))
-    k = min(BANDWIDTH_NEIGHBOUR, len(points) - 1)
-    if k < 1:
-        return 1.0
-    distances, _ = cKDTree(points).query(points, k=k + 1)
-    return _positive(float(np.median(distances[:, -1])))
-
-
 @dataclass
 class DiffusionMap:
     """Diffusion-map settings; :meth:`fit` embeds a point set.
@@ -85,7 +75,7 @@ class DiffusionMap:
     Attributes:
         components: m, the embedding dimension (the paper uses 3).
         bandwidth: ``tau``; None: the median distance to the 5th nearest neighbour times
-            ``bandwidth_scale`` (:func:`default_bandwidth`).
+            ``bandwidth_scale``.
         bandwidth_scale: multiplies the default bandwidth.
         alpha: density normalisation exponent (0: the paper's plain kernel).
         time: diffusion time t (powers of the eigenvalues).

@@ -29,7 +29,7 @@ is raised tenfold up to ``MAX_JITTER`` times the signal variance; past that the 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 
 import casadi as ca
@@ -157,7 +157,6 @@ class GPPrediction:
     status: GPStatus = GPStatus.OK
     reason: str = ""
     jitter: float = 0.0
-    extras: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:

@@ -67,6 +67,29 @@ class StepPrediction:
         return cls(np.full(outputs, np.nan), np.full(outputs, np.nan), status, reason)
 
 
+def state_action_query(
+    state: np.ndarray, action: np.ndarray, features: int, outputs: int
+) -> tuple[np.ndarray, StepPrediction | None]:
+    """The query ``[state, action]`` of a transition model, and its failed prediction if any.
+
+    Returns:
+        ``(query, None)``; when some feature is not finite, the query and an
+        'invalid_input' prediction of ``outputs`` NaNs saying which.
+
+    Raises:
+        ValueError: when the query has not ``features`` entries.
+    """
+    query = np.concatenate([np.ravel(state), np.ravel(action)]).astype(float)
+    if query.size != features:
+        raise ValueError(f"query has {query.size} features, expected {features}")
+    if not np.isfinite(query).all():
+        bad = np.flatnonzero(~np.isfinite(query)).tolist()
+        return query, StepPrediction.failed(
+            outputs, GPStatus.INVALID_INPUT, f"query features {bad} are not finite"
+        )
+    return query, None
+
+
 class TransitionModel(Protocol):
     """Anything that predicts a state change from a normalised state and action."""
 
@@ -177,16 +200,9 @@ class LocalGP:
 
     def predict(self, state: np.ndarray, action: np.ndarray) -> StepPrediction:
         """Predicted state change at normalised ``state`` (n,) and ``action`` (a,)."""
-        query = np.concatenate([np.ravel(state), np.ravel(action)]).astype(float)
-        if query.size != self.data.inputs.shape[1]:
-            raise ValueError(
-                f"query has {query.size} features, expected {self.data.inputs.shape[1]}"
-            )
-        if not np.isfinite(query).all():
-            bad = np.flatnonzero(~np.isfinite(query)).tolist()
-            return StepPrediction.failed(
-                self.outputs, GPStatus.INVALID_INPUT, f"query features {bad} are not finite"
-            )
+        query, invalid = state_action_query(state, action, self.data.inputs.shape[1], self.outputs)
+        if invalid is not None:
+            return invalid
         closest, _ = self.data.nearest(query, 1)
         if closest[0] > self.data.support_radius:
             return StepPrediction.failed(

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from wellposed.models.gaussian_process import SquaredExponentialKernel
 from wellposed.models.hand.data import (
@@ -47,7 +48,12 @@ from wellposed.models.hand.transition_model import (
     neural_network,
     prepare,
 )
-from wellposed.studies.hand_fitting import HyperparameterFit, fit_local_hyperparameters
+from wellposed.solvers.result import Result
+from wellposed.studies.hand_fitting import (
+    HyperparameterFit,
+    fit_local_hyperparameters,
+    fit_primitive,
+)
 
 OBJECT = [FEATURE_NAMES.index("object_x"), FEATURE_NAMES.index("object_y")]
 
@@ -249,6 +255,12 @@ def build_models(
 
 
 # ---------------------------------------------------------------------- errors
+def _feature_indices(model: HandTransitionModel) -> tuple[list[int], list[int]]:
+    """Where the model's state features sit among the 14, and where its object position sits."""
+    features = [FEATURE_NAMES.index(c) for c in model.columns]
+    return features, [model.columns.index("object_x"), model.columns.index("object_y")]
+
+
 def position_rmse_mm(predicted: np.ndarray, actual: np.ndarray) -> float:
     """RMSE (mm) between two (T, 2) object paths (metres)."""
     gaps = np.linalg.norm(np.asarray(predicted) - np.asarray(actual), axis=1)
@@ -270,12 +282,11 @@ class OpenLoopResult:
 
 def open_loop(model: HandTransitionModel, trajectory: TestTrajectory) -> OpenLoopResult:
     """Mean rollout from the path's start with its actions; RMSE over the predicted steps."""
-    columns = [FEATURE_NAMES.index(c) for c in model.columns]
+    columns, object_columns = _feature_indices(model)
     started = time.perf_counter()
     rollout = model.rollout(trajectory.states[0, columns], trajectory.actions)
     elapsed = time.perf_counter() - started
     done = rollout.steps
-    object_columns = [model.columns.index("object_x"), model.columns.index("object_y")]
     predicted = rollout.states[: done + 1][:, object_columns]
     rmse = position_rmse_mm(predicted, trajectory.states[: done + 1][:, OBJECT])
     return OpenLoopResult(
@@ -285,8 +296,7 @@ def open_loop(model: HandTransitionModel, trajectory: TestTrajectory) -> OpenLoo
 
 def one_step_rmse_mm(model: HandTransitionModel, trajectory: TestTrajectory) -> float:
     """RMSE (mm) of single-step predictions from every observed state of the path."""
-    columns = [FEATURE_NAMES.index(c) for c in model.columns]
-    object_columns = [model.columns.index("object_x"), model.columns.index("object_y")]
+    columns, object_columns = _feature_indices(model)
     errors = []
     for t in range(trajectory.steps):
         prediction = model.predict(trajectory.states[t, columns], trajectory.actions[t])
@@ -295,6 +305,14 @@ def one_step_rmse_mm(model: HandTransitionModel, trajectory: TestTrajectory) -> 
     if not errors:
         return float("nan")
     return float(1e3 * np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
+
+
+def fit_primitive_model(dataset: TransitionDataset) -> tuple[Result, PrimitiveModel]:
+    """Eq. 1 fitted (:func:`~wellposed.studies.hand_fitting.fit_primitive`) on the object
+    steps of a dataset's trainable transitions."""
+    states, actions, nexts = dataset.trainable().arrays(["object_x", "object_y"])
+    result, gains = fit_primitive(actions, nexts - states)
+    return result, PrimitiveModel(gains["Kx"], gains["Ky"])
 
 
 def primitive_one_step_rmse_mm(primitive: PrimitiveModel, trajectory: TestTrajectory) -> float:
@@ -341,10 +359,9 @@ def propagate_distribution(
     real = np.asarray(real_runs)
     sampled, coverage = {}, {}
     for name, model in models.items():
-        columns = [FEATURE_NAMES.index(c) for c in model.columns]
+        columns, object_columns = _feature_indices(model)
         starts = real[rng.integers(len(real), size=samples), 0][:, columns]
         rollout = model.rollout_sampled(starts, trajectory.actions[:steps], rng)
-        object_columns = [model.columns.index("object_x"), model.columns.index("object_y")]
         paths = rollout.states[:, : rollout.steps + 1][:, :, object_columns]
         sampled[name] = paths
         mean, std = paths.mean(axis=0), paths.std(axis=0)
@@ -369,9 +386,6 @@ def select_by_grasp_distance(
     ``size`` transitions whose initial grasp distance is nearest to the test object's."""
     omitted = nearest_diameter(test_diameter, tuple(datasets))
     kept = [d for diameter, d in datasets.items() if diameter != omitted]
-    frame = kept[0].frame
-    import pandas as pd
-
     frame = pd.concat([d.frame for d in kept], ignore_index=True)
     gap = np.abs(frame["grasp_distance"].to_numpy() - grasp_distance)
     order = np.argsort(gap, kind="stable")[:size]

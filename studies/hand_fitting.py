@@ -21,9 +21,16 @@ import numpy as np
 import scipy.optimize as so
 
 import wellposed as wp
-from wellposed.models.gaussian_process import DEFAULT_JITTER, SquaredExponentialKernel
+from wellposed.models.gaussian_process import (
+    DEFAULT_JITTER,
+    SquaredExponentialKernel,
+    log_marginal_likelihood,
+)
 from wellposed.models.local_gp import TransitionData
 from wellposed.problems.hand import (
+    LENGTHSCALE_BOUNDS,
+    NOISE_VARIANCE_BOUNDS,
+    SIGNAL_VARIANCE_BOUNDS,
     gp_hyperparameters,
     kernel_from_solution,
     primitive,
@@ -78,10 +85,6 @@ class HyperparameterFit:
     results: list[Result]
     anchors: np.ndarray
     problem: wp.Problem
-
-    @property
-    def all_succeeded(self) -> bool:
-        return all(r.success for r in self.results)
 
 
 def fit_gp_hyperparameters(
@@ -192,13 +195,6 @@ def refit_numeric(
     Returns:
         The refitted kernel and the number of likelihood evaluations.
     """
-    from wellposed.models.gaussian_process import log_marginal_likelihood
-    from wellposed.problems.hand import (
-        LENGTHSCALE_BOUNDS,
-        NOISE_VARIANCE_BOUNDS,
-        SIGNAL_VARIANCE_BOUNDS,
-    )
-
     features = inputs.shape[1]
     bounds = [tuple(np.log(LENGTHSCALE_BOUNDS))] * features + [
         tuple(np.log(SIGNAL_VARIANCE_BOUNDS)),

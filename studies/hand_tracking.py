@@ -23,8 +23,10 @@ import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from wellposed.models.hand.failure import SparsityClassifier
+from wellposed.models.hand.mjcf import HandParameters
 from wellposed.models.hand.primitive import PrimitiveModel
 from wellposed.models.hand.simulation import EIGHT_ACTIONS, FEATURE_NAMES, HandSimulation
 from wellposed.models.hand.transition_model import HandTransitionModel
@@ -64,8 +66,6 @@ def arc_lengths(path: np.ndarray) -> np.ndarray:
 
 def distance_to_path(points: np.ndarray, path: np.ndarray) -> np.ndarray:
     """Distance from each point to the (densely sampled) path (m)."""
-    from scipy.spatial import cKDTree
-
     return cKDTree(path).query(np.atleast_2d(points))[0]
 
 
@@ -107,6 +107,7 @@ class LearnedController:
         model: a transition model whose features are available from the simulation.
         classifier: the sparsity classifier on the same normalised data (None: no check).
         actions: candidate gammas.
+        step: the action unit ``delta`` (rad), the hand's ``actuator_step``.
     """
 
     name = "learned model"
@@ -116,7 +117,7 @@ class LearnedController:
         model: HandTransitionModel,
         classifier: SparsityClassifier | None,
         actions: np.ndarray = EIGHT_ACTIONS,
-        step: float = np.deg2rad(0.8),
+        step: float = HandParameters().actuator_step,
     ):
         self.model, self.classifier = model, classifier
         self.actions = np.asarray(actions, dtype=float)

@@ -13,8 +13,7 @@ import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
 
-from wellposed.models.gaussian_process import GPStatus
-from wellposed.models.local_gp import StepPrediction, TransitionData
+from wellposed.models.local_gp import StepPrediction, TransitionData, state_action_query
 
 
 class NeuralTransitionModel:
@@ -59,13 +58,8 @@ class NeuralTransitionModel:
         return np.atleast_2d(self.network.predict(np.atleast_2d(queries))) * self.scale
 
     def predict(self, state: np.ndarray, action: np.ndarray) -> StepPrediction:
-        query = np.concatenate([np.ravel(state), np.ravel(action)]).astype(float)
-        if query.size != self.features:
-            raise ValueError(f"query has {query.size} features, expected {self.features}")
-        if not np.isfinite(query).all():
-            bad = np.flatnonzero(~np.isfinite(query)).tolist()
-            return StepPrediction.failed(
-                self.outputs, GPStatus.INVALID_INPUT, f"query features {bad} are not finite"
-            )
+        query, invalid = state_action_query(state, action, self.features, self.outputs)
+        if invalid is not None:
+            return invalid
         mean = self.predict_batch(query[None])[0]
         return StepPrediction(mean, np.zeros(self.outputs))

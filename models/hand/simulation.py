@@ -19,7 +19,7 @@ generator; the physics itself is deterministic.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import StrEnum
 
 import mujoco
@@ -302,13 +302,3 @@ class HandSimulation:
         self.command = state["command"].copy()
         self.initial_grasp_distance = state["grasp"]
         mujoco.mj_forward(self.model, self.data)
-
-
-def with_parameters(simulation: HandSimulation, **changes) -> HandSimulation:
-    """A new simulation with some parameters changed (same object, noise and seed)."""
-    return HandSimulation(
-        simulation.diameter,
-        replace(simulation.parameters, **changes),
-        simulation.noise,
-        simulation.seed,
-    )

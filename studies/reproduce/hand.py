@@ -29,11 +29,10 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
-from wellposed.models.hand.data import FEATURE_CONFIGURATIONS, CollectionSettings
+from wellposed.models.hand.data import CollectionSettings
 from wellposed.models.hand.mjcf import TEST_DIAMETERS, TRAINING_DIAMETERS
-from wellposed.models.hand.primitive import PrimitiveModel
 from wellposed.models.hand.simulation import EIGHT_ACTIONS, HandSimulation
-from wellposed.models.hand.transition_model import neural_network, prepare
+from wellposed.models.hand.transition_model import neural_network
 from wellposed.problems.hand import (
     LENGTHSCALE_BOUNDS,
     NOISE_VARIANCE_BOUNDS,
@@ -48,6 +47,7 @@ from wellposed.studies.hand_experiments import (
     cached_dataset,
     evaluate_configuration,
     failure_classification,
+    fit_primitive_model,
     keyboard_sequence,
     labelled_failures,
     one_step_rmse_mm,
@@ -58,7 +58,7 @@ from wellposed.studies.hand_experiments import (
     select_by_grasp_distance,
     test_trajectories,
 )
-from wellposed.studies.hand_fitting import fit_primitive, solve_hyperparameters
+from wellposed.studies.hand_fitting import solve_hyperparameters
 from wellposed.studies.hand_tracking import (
     LearnedController,
     PrimitiveController,
@@ -180,7 +180,8 @@ def reproduce(quick: bool = True, out: Path = Path("out/hand")) -> Report:
     sizes = Sizes.of(quick)
     report = Report(paper="hand", title=TITLE)
     clock = _Stopwatch(report)
-    train = cached_dataset(CollectionSettings(transitions=sizes.transitions, seed=0))
+    settings = CollectionSettings(transitions=sizes.transitions, seed=0)
+    train = cached_dataset(settings)
     paths = test_trajectories(0.020, 3, sizes.path_steps, seed=77)
     clock.lap("20 mm data (collected or read from the cache) and test paths")
     report.row(
@@ -199,7 +200,6 @@ def reproduce(quick: bool = True, out: Path = Path("out/hand")) -> Report:
             "mm",
             f"{path.steps} steps, {path.status}" + (f" ({path.reason})" if path.reason else ""),
         )
-    settings = CollectionSettings(transitions=sizes.transitions, seed=0)
     others = [c for c in sizes.configurations if c != 6]
     pool = ProcessPoolExecutor(max_workers=1) if _workers() > 1 and others else None
     pending = (
@@ -393,16 +393,13 @@ def _hyperparameter_check(report: Report, models) -> None:
 
 # ---------------------------------------------------------------------- Table II
 def _table2(report: Report, train, models, paths) -> None:
-    trainable = train.trainable()
-    states, actions, nexts = trainable.arrays(["object_x", "object_y"])
-    result, gains = fit_primitive(actions, nexts - states)
-    primitive = PrimitiveModel(gains["Kx"], gains["Ky"])
-    for name in ("Kx", "Ky"):
+    result, primitive = fit_primitive_model(train)
+    for name, gain in (("Kx", primitive.kx), ("Ky", primitive.ky)):
         report.row(
             "Table II",
             f"primitive gain {name} (Nelder-Mead)",
             PAPER_GAINS[name],
-            round(gains[name], 3),
+            round(gain, 3),
             "mm/rad",
             f"{result.status.value}; paper gives no unit",
         )
@@ -517,13 +514,10 @@ def _table5(report: Report, sizes: Sizes, labelled, out: Path) -> None:
     data = cached_dataset(
         CollectionSettings(transitions=sizes.eight_action_transitions, actions=8, seed=1)
     )
-    trainable = data.trainable()
-    states, actions, nexts = trainable.arrays(["object_x", "object_y"])
-    _, gains = fit_primitive(actions, nexts - states)
-    primitive = PrimitiveModel(gains["Kx"], gains["Ky"])
-    prepared = prepare(data, FEATURE_CONFIGURATIONS[6])
-    network = neural_network(prepared, seed=0, max_iter=max(sizes.nn_iterations, 100))
-    classifier, _ = failure_classification(data, 6, labelled)
+    _, primitive = fit_primitive_model(data)
+    # the network on the classifier's own normalised data, as the sparsity check needs
+    classifier, scores = failure_classification(data, 6, labelled)
+    network = neural_network(scores["prepared"], seed=0, max_iter=max(sizes.nn_iterations, 100))
     results, learned_ok = [], True
     for shape, make in (("rectangle", rectangle), ("ellipse", ellipse)):
         simulation = HandSimulation(0.020, noise=CollectionSettings().noise, seed=3)

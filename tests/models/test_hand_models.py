@@ -37,6 +37,8 @@ def test_network_learns_a_smooth_transition_and_repeats_with_its_seed(linear_dat
     assert step.ok and np.all(step.variance == 0)
     bad = first.predict(np.array([np.nan, 0.5]), np.array([0.0, 1.0]))
     assert bad.status is GPStatus.INVALID_INPUT and np.isnan(bad.mean).all()
+    with pytest.raises(ValueError, match="query has 3 features, expected 4"):
+        first.predict(np.array([0.5]), np.array([0.0, 1.0]))
 
 
 def test_primitive_model_inverts_eq_1():

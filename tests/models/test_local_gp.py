@@ -100,6 +100,8 @@ def test_query_outside_the_data_and_nan_query_give_statuses(data):
     assert np.isnan(far.mean).all()
     nan = model.predict(np.array([np.nan, 0.5]), np.array([0.0]))
     assert nan.status is GPStatus.INVALID_INPUT and "[0]" in nan.reason
+    with pytest.raises(ValueError, match="query has 2 features, expected 3"):
+        model.predict(np.array([0.5]), np.array([0.0]))
 
 
 def test_nan_rows_of_a_real_log_are_dropped():

@@ -56,6 +56,13 @@ def test_learned_models_beat_eq_1_and_stay_on_the_path(train, path):
     assert travelled > 1.0 and result.rmse_mm < 0.5 * standing_still
 
 
+def test_primitive_model_is_fitted_on_the_trainable_object_steps(train):
+    states, actions, nexts = train.trainable().arrays(["object_x", "object_y"])
+    _, gains = fit_primitive(actions, nexts - states)
+    _, primitive = experiments.fit_primitive_model(train)
+    assert (primitive.kx, primitive.ky) == (gains["Kx"], gains["Ky"])
+
+
 def test_unseen_object_data_omit_the_nearest_cylinder_and_follow_the_grasp_distance():
     def fake(diameter, distance):
         frame = pd.DataFrame(
