@@ -8,11 +8,13 @@ study...) prints one line on stderr and exits with status 2, before any work sta
 from __future__ import annotations
 
 import json
+import numbers
 from collections.abc import Callable
 from functools import wraps
 from pathlib import Path
 from typing import Annotated, Any
 
+import numpy as np
 import typer
 
 from wellposed.errors import WellposedError
@@ -232,7 +234,12 @@ def _sort_key(frame, columns: list[str], index: int) -> tuple:
     key = []
     for column in columns:
         value = frame[column].iloc[index]
-        if isinstance(value, int | float) and not isinstance(value, bool) and value == value:
+        # numbers.Real: integer columns come back as numpy integers, not Python ints
+        if (
+            isinstance(value, numbers.Real)
+            and not isinstance(value, bool | np.bool_)
+            and value == value
+        ):
             key.append((0, float(value), ""))
         else:
             key.append((1, 0.0, json.dumps(value, default=str)))

@@ -176,3 +176,11 @@ def test_database_of_another_study_fails_in_one_line(finished, tmp_path):
 def test_show_of_a_missing_database_is_one_line(tmp_path):
     result = runner.invoke(app, ["study", "show", str(EXAMPLE), "--db", str(tmp_path / "x.sqlite")])
     assert result.exit_code == 2 and "has no database at" in result.stderr
+
+
+def test_show_sorts_integer_columns_as_numbers() -> None:
+    from wellposed.studies.cli import _sort_key
+
+    frame = pd.DataFrame({"param:n": [10, 2, 1], "seed": [0, 0, 0]})
+    order = sorted(range(3), key=lambda i: _sort_key(frame, ["param:n", "seed"], i))
+    assert frame["param:n"].iloc[order].tolist() == [1, 2, 10]  # not "1", "10", "2"
