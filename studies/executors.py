@@ -458,7 +458,10 @@ def run_isolated(payload: dict[str, Any], time_limit: float | None) -> dict[str,
     """
     with _IDLE_LOCK:
         worker = _IDLE_WORKERS.pop() if _IDLE_WORKERS else None
-    if worker is None or worker.process.poll() is not None:
+    if worker is not None and worker.process.poll() is not None:
+        worker.close()  # died while idle: release its pipes and log file
+        worker = None
+    if worker is None:
         worker = WorkerProcess(payload["problem_address"])
     outcome, reusable = worker.run_one(payload, time_limit)
     if reusable:

@@ -14,6 +14,7 @@ from wellposed.studies.executors import (
     LocalExecutor,
     WorkerProcess,
     execute,
+    run_isolated,
     run_study,
 )
 from wellposed.studies.storage import ForeignDatabaseError, StudyDatabase
@@ -185,6 +186,20 @@ def test_a_worker_process_is_named_as_its_outcomes_name_it(factory):
         worker.close()
     assert reusable and outcome.state == "done"
     assert outcome.worker == worker.label  # a crash or timeout row names the same worker
+
+
+def test_a_worker_that_died_idle_is_closed_and_replaced(factory):
+    from wellposed.studies import executors
+
+    dead = WorkerProcess(factory)
+    dead.kill()
+    dead.process.wait()
+    executors._IDLE_WORKERS.append(dead)
+    message = run_isolated(Task(factory, {}, {}, "ipopt", {}, 0).payload(), 60.0)
+    assert message["state"] == "done" and message["worker"] != dead.label
+    assert dead.log.closed and dead.process.stdout.closed  # nothing of it left open
+    assert dead not in executors._IDLE_WORKERS
+    executors._close_idle_workers()
 
 
 def test_progress_bar_shows_done_failed_remaining_and_eta(tmp_path, factory):
