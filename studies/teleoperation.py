@@ -643,8 +643,12 @@ def streaming_targets(
     return times, targets, seconds
 
 
-def prepare_start(robot: Scorbot, theta_start: np.ndarray) -> tuple[np.ndarray, str]:
-    """A usable start pose: finite and inside the limits, with a note of what was done."""
+def prepare_start(
+    robot: Scorbot, theta_start: np.ndarray, settings: PipelineSettings | None = None
+) -> tuple[np.ndarray, str]:
+    """A usable start pose: finite and inside the limits, with a note of what was done
+    (singular by ``settings.singular_value_threshold``)."""
+    settings = settings or PipelineSettings()
     theta = np.asarray(theta_start, dtype=float)
     if not np.isfinite(theta).all():
         raise ValueError("the robot start pose has non-finite joint values")
@@ -654,7 +658,7 @@ def prepare_start(robot: Scorbot, theta_start: np.ndarray) -> tuple[np.ndarray, 
         notes.append("start pose outside the joint limits: clipped onto them")
     elif np.any(np.isclose(theta, robot.lower) | np.isclose(theta, robot.upper)):
         notes.append("start pose at a joint limit")
-    if robot.smallest_singular_value(theta) < PipelineSettings().singular_value_threshold:
+    if robot.smallest_singular_value(theta) < settings.singular_value_threshold:
         notes.append("start pose singular")
     return theta, "; ".join(notes)
 
@@ -686,7 +690,7 @@ def run_demonstration(
     settings = settings or PipelineSettings()
     if method not in ("qp", "baseline"):
         raise ValueError(f"method must be 'qp' or 'baseline', got {method!r}")
-    theta, start_note = prepare_start(robot, theta_start)
+    theta, start_note = prepare_start(robot, theta_start, settings)
     screened = screen_frames(stream, human, settings)
     empty = np.zeros((0, 5))
     if screened.time.size < settings.spline_degree + 1:

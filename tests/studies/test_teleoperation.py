@@ -291,6 +291,10 @@ def test_awkward_starts_are_noted_and_the_stream_goes_on(noisy_demo) -> None:
         )
         assert note in run.start_note
         assert run.mapped > 50 and run.executed_count > 0.5 * run.mapped
+    home = ROBOT.home_configuration(sb.HOME_POSITIONS[2])
+    strict = replace(SETTINGS, singular_value_threshold=2 * ROBOT.smallest_singular_value(home))
+    assert "singular" not in prepare_start(ROBOT, home, SETTINGS)[1]
+    assert "singular" in prepare_start(ROBOT, home, strict)[1]  # the caller's threshold counts
 
 
 def test_unreachable_demonstrator_is_rejected_with_a_reason() -> None:
