@@ -51,7 +51,8 @@ class BufferedCall:
 
     def __call__(self, *arguments: np.ndarray) -> list[np.ndarray]:
         for array, value in zip(self.inputs, arguments, strict=True):
-            array[:] = np.ravel(value)
+            if value is not array:  # flat arrays copy straight in; others are raveled first
+                array[:] = value if getattr(value, "ndim", 0) == 1 else np.ravel(value)
         self._call()
         return self.outputs
 
@@ -129,6 +130,7 @@ class CompiledProblem:
         self.nz = int(self.Z.numel())
 
         self.constraints = list(problem.constraints.values())
+        self.is_symbolic = problem.is_symbolic  # fixed for this version of the declaration
         self.constraint_slices: dict[str, slice] = {}
         offset = 0
         for c in self.constraints:
@@ -350,7 +352,7 @@ class CompiledProblem:
         so this is on every re-solve's path); black-box ones the batched :meth:`evaluate`.
         """
         x = np.asarray(x, dtype=float)
-        if not self.problem.is_symbolic:
+        if not self.is_symbolic:
             evaluation = self.evaluate(x[None, :])
             violations = self.violations(x, evaluation)
             return float(evaluation.objective[0]), float(evaluation.violation[0]), violations
@@ -360,11 +362,12 @@ class CompiledProblem:
         z = self.solve_implicit(x[None, :], p)[0] if self.nz else x[:0]
         objective, worst = self.cache["assessment"](x, z, p)
         names = self.cache["assessment_names"]
-        violations = dict(zip(names, worst.tolist(), strict=True))
+        worst = worst.tolist()  # a handful of named pieces: plain floats are cheaper than numpy
+        violations = dict(zip(names, worst, strict=True))
         objective = float(objective[0])
         if math.isnan(objective):
             objective = math.inf
-        return objective, max(0.0, float(worst.max(initial=0.0))), violations
+        return objective, max(worst, default=0.0), violations
 
     def _assessment_function(self) -> ca.Function:
         """[f], [largest violation per constraint, then per variable's bounds] (inf where NaN)."""
@@ -398,7 +401,7 @@ class CompiledProblem:
 
     # ------------------------------------------------------------------ lifted form
     def require_symbolic(self, solver: str) -> None:
-        if not self.problem.is_symbolic:
+        if not self.is_symbolic:
             pieces = [c.name for c in self.callable_constraints]
             if not self.problem.objective.symbolic:
                 pieces.insert(0, "objective")

@@ -512,12 +512,15 @@ class Problem:
                 )
             parameter = self.parameters[name]
             if isinstance(value, np.ndarray) and value.shape == parameter.shape:
-                flat = value.astype(float).ravel(order="F")  # the hot path of re-solves
+                flat = value.flatten(order="F")  # the hot path of re-solves: one copy
+                if flat.dtype != np.float64:
+                    flat = flat.astype(float)
             elif isinstance(value, float | int) and parameter.shape == ():
                 flat = np.array([float(value)])
             else:
                 flat = _bound_array(name, "value", value, parameter.shape)
-            if not np.isfinite(flat).all():
+            # a finite sum is the cheap test; only a sum that overflowed needs the full one
+            if not math.isfinite(flat.sum()) and not np.isfinite(flat).all():
                 raise DeclarationError(f"parameter '{name}': value must be finite")
             parameter.value = flat
         self._values_version += 1
@@ -534,10 +537,12 @@ class Problem:
 
     def compiled(self):
         """The compiled (CasADi Function) form, rebuilt only when the declaration changed."""
+        compiled = self._compiled
+        if compiled is not None and compiled.version == self._version:
+            return compiled  # the re-solve path: no import statement on it
         from wellposed.problems.compiled import CompiledProblem
 
-        if self._compiled is None or self._compiled.version != self._version:
-            self._compiled = CompiledProblem(self)
+        self._compiled = CompiledProblem(self)
         return self._compiled
 
     def summary(self) -> str:

@@ -74,6 +74,8 @@ class CanonicalQP:
     sizes: tuple[int, int, int, int, int]
     P_depends: bool
     A_depends: bool
+    q_depends: bool
+    bounds_depend: bool  # l and u move with the parameters only through g0
     lbg: np.ndarray
     ubg: np.ndarray
     bound_rows: np.ndarray
@@ -120,6 +122,10 @@ class CanonicalQP:
         ]
         data = ca.Function("qp_data", [P], [ca.vertcat(*pieces)])
         has_parameters = P.numel() > 0
+
+        def depends(piece: ca.SX) -> bool:
+            return has_parameters and piece.numel() > 0 and bool(ca.depends_on(piece, P))
+
         finite = np.isfinite(compiled.lower) | np.isfinite(compiled.upper)
         rows = np.flatnonzero(finite)
         return cls(
@@ -129,8 +135,10 @@ class CanonicalQP:
             A_pattern=jacobian.sparsity(),
             data=data,
             sizes=tuple(int(piece.numel()) for piece in pieces),
-            P_depends=has_parameters and bool(ca.depends_on(pieces[0], P)),
-            A_depends=has_parameters and bool(ca.depends_on(pieces[3], P)),
+            P_depends=depends(pieces[0]),
+            A_depends=depends(pieces[3]),
+            q_depends=depends(pieces[1]),
+            bounds_depend=depends(pieces[4]),
             lbg=compiled.lbg,
             ubg=compiled.ubg,
             bound_rows=rows,
@@ -222,6 +230,9 @@ class OsqpWorkspace:
         }
         self.Ax = A.data.copy()
         self.solved = False
+        inner = getattr(self.solver, "_solver", None)  # the compiled solver, where it is there
+        usable = all(hasattr(inner, a) for a in ("update_data_vec", "update_data_mat", "solution"))
+        self._inner = inner if usable else None
 
     def solve(self) -> tuple[str, int, np.ndarray]:
         """OSQP's status text, iterations and a copy of the primal solution.
@@ -230,8 +241,8 @@ class OsqpWorkspace:
         namespace of every info field on each call, which costs more than a warm re-solve of a
         small QP. Falls back to the public call if that attribute is not there.
         """
-        inner = getattr(self.solver, "_solver", None)
-        if inner is None or not hasattr(inner, "solution"):
+        inner = self._inner
+        if inner is None:
             answer = self.solver.solve(raise_error=False)
             return str(answer.info.status), int(answer.info.iter), np.array(answer.x)
         inner.solve()
@@ -241,11 +252,15 @@ class OsqpWorkspace:
     def update(self) -> list[str]:
         """``update()`` OSQP with what changed since the last solve; the names changed."""
         evaluated, last, changes = self.evaluated, self.last, {}
-        for name, now in (("q", evaluated.q), ("l", evaluated.lower), ("u", evaluated.upper)):
-            if _differs(now, last[name]):
-                last[name][:] = now
-                changes[name] = now.copy() if name == "q" else _clip_infinite(now)
         canonical = evaluated.canonical
+        if canonical.q_depends and _differs(evaluated.q, last["q"]):
+            last["q"][:] = evaluated.q
+            changes["q"] = evaluated.q.copy()
+        if canonical.bounds_depend:
+            for name, now in (("l", evaluated.lower), ("u", evaluated.upper)):
+                if _differs(now, last[name]):
+                    last[name][:] = now
+                    changes[name] = _clip_infinite(now)
         if canonical.P_depends and _differs(evaluated.Px, last["Px"]):
             last["Px"][:] = evaluated.Px
             changes["Px"] = evaluated.Px.copy()
@@ -253,17 +268,18 @@ class OsqpWorkspace:
             last["Ax"][:] = evaluated.Ax
             self.Ax[self._A_order] = evaluated.Ax
             changes["Ax"] = self.Ax.copy()
-        inner = getattr(self.solver, "_solver", None)
-        if changes and hasattr(inner, "update_data_vec") and hasattr(inner, "update_data_mat"):
+        if not changes:
+            return []
+        inner = self._inner
+        if inner is not None:
             # the compiled solver's own calls: osqp.OSQP.update looks its constants up and
             # copies into a derivative cache on every call (vectors are clipped already)
-            if {"q", "l", "u"} & set(changes):
-                inner.update_data_vec(q=changes.get("q"), l=changes.get("l"), u=changes.get("u"))
-            if {"Px", "Ax"} & set(changes):
-                inner.update_data_mat(
-                    P_x=changes.get("Px"), P_i=None, A_x=changes.get("Ax"), A_i=None
-                )
-        elif changes:
+            get = changes.get
+            if "q" in changes or "l" in changes or "u" in changes:
+                inner.update_data_vec(q=get("q"), l=get("l"), u=get("u"))
+            if "Px" in changes or "Ax" in changes:
+                inner.update_data_mat(P_x=get("Px"), P_i=None, A_x=get("Ax"), A_i=None)
+        else:
             self.solver.update(**changes)
         return sorted(changes)
 
