@@ -161,6 +161,22 @@ def test_qp_matrices_that_depend_on_parameters_are_updated_in_place():
         np.testing.assert_allclose(result.x["x"], reference.x["x"], atol=1e-6)
 
 
+def test_qp_re_solve_updates_only_the_bounds_that_move_with_a_parameter():
+    """min |x|^2 s.t. x0 + x1 >= b with b a parameter: only ``l`` changes, the answer is b/2."""
+    import casadi as ca
+
+    p = wp.Problem("halfplane_projection")
+    x = p.variable("x", 2, lower=-10.0, upper=10.0)
+    b = p.parameter("b", 1.0)
+    p.minimize(ca.sumsqr(x))
+    p.subject_to("halfplane", x[0] + x[1] - b, lower=0.0)
+    assert wp.solve(p, "qp").stats["updated"] == ["setup"]
+    for value in (2.0, -1.0, 4.0):
+        result = wp.solve(p.set(b=value), "qp")
+        assert result.stats["updated"] == ["l"]
+        np.testing.assert_allclose(result.x["x"], [max(value, 0) / 2] * 2, atol=1e-7)
+
+
 def v_value(p: wp.Problem) -> np.ndarray:
     return np.asarray(p.parameter_values()["v"])
 
