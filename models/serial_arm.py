@@ -373,10 +373,13 @@ class SerialArm:
         return array
 
     def _frame_id(self, frame: str) -> int:
-        if not self.model.existFrame(frame):
-            names = ", ".join(f.name for f in self.model.frames if f.name != "universe")
-            raise ValueError(f"{self.name}: unknown frame '{frame}' (frames: {names})")
-        return self.model.getFrameId(frame)
+        ids = self.__dict__.setdefault("_frame_ids", {})  # looked up by name on every call
+        if frame not in ids:
+            if not self.model.existFrame(frame):
+                names = ", ".join(f.name for f in self.model.frames if f.name != "universe")
+                raise ValueError(f"{self.name}: unknown frame '{frame}' (frames: {names})")
+            ids[frame] = self.model.getFrameId(frame)
+        return ids[frame]
 
     # ------------------------------------------------------------------ kinematics
     def forward_kinematics(self, q: Sequence[float], frame: str = "tool") -> np.ndarray:
@@ -406,6 +409,26 @@ class SerialArm:
         return pin.computeFrameJacobian(
             self.model, self.data, self._q(q), frame_id, REFERENCES[reference]
         ).copy()
+
+    def poses_and_jacobians(
+        self, q: Sequence[float], frames: Sequence[str], reference: str = "world"
+    ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """The 4x4 poses and 6 x n Jacobians of several frames from one kinematics pass.
+
+        The same values as :meth:`forward_kinematics` and :meth:`jacobian` per frame, for the
+        price of one (an iterative IK needs both, of more than one frame, at every step).
+        """
+        if reference not in REFERENCES:
+            raise ValueError(f"reference must be one of {sorted(REFERENCES)}, got '{reference}'")
+        ids = [self._frame_id(frame) for frame in frames]
+        pin.computeJointJacobians(self.model, self.data, self._q(q))
+        pin.updateFramePlacements(self.model, self.data)
+        poses = [self.data.oMf[i].homogeneous.copy() for i in ids]
+        jacobians = [
+            pin.getFrameJacobian(self.model, self.data, i, REFERENCES[reference]).copy()
+            for i in ids
+        ]
+        return poses, jacobians
 
     def manipulability(self, q: Sequence[float], rows: Sequence[int] = (0, 1, 2)) -> float:
         """Yoshikawa's ``sqrt(det(J J^T))`` of the chosen rows of the world tool Jacobian."""

@@ -206,14 +206,13 @@ class HumanArmTracker:
         s, arm = self.settings, self.arm
         damping = s.human_ik_damping**2
         for _ in range(iterations or s.human_ik_iterations):
-            pose = arm.forward_kinematics(self.q)
-            jacobian_hand = arm.jacobian(self.q)
+            (pose, elbow_pose), (jacobian_hand, jacobian_elbow) = arm.poses_and_jacobians(
+                self.q, ("tool", "link3")
+            )
             primary_error = np.concatenate(
-                [hand - pose[:3, 3], s.elbow_weight * (elbow - arm.elbow_position(self.q))]
+                [hand - pose[:3, 3], s.elbow_weight * (elbow - elbow_pose[:3, 3])]
             )
-            primary = np.vstack(
-                [jacobian_hand[:3], s.elbow_weight * arm.jacobian(self.q, "link3")[:3]]
-            )
+            primary = np.vstack([jacobian_hand[:3], s.elbow_weight * jacobian_elbow[:3]])
             secondary_error = (
                 np.zeros(3)
                 if self.hold is None
@@ -224,9 +223,13 @@ class HumanArmTracker:
             step = np.zeros(arm.dof)
             for _ in range(arm.dof):
                 j1, j2 = primary[:, free], secondary[:, free]
-                inverse = j1.T @ np.linalg.inv(j1 @ j1.T + damping * np.eye(j1.shape[0]))
-                first = inverse @ primary_error
-                null = np.eye(j1.shape[1]) - np.linalg.pinv(j1, rcond=1e-6) @ j1  # exact
+                # one SVD gives both: the damped inverse j1^T (j1 j1^T + d I)^-1 is
+                # V diag(s / (s^2 + d)) U^T, and the exact null-space projector I - V_r V_r^T
+                # keeps the directions pinv(j1, rcond=1e-6) would
+                u, sigma, vt = np.linalg.svd(j1, full_matrices=False)
+                first = vt.T @ ((sigma / (sigma**2 + damping)) * (u.T @ primary_error))
+                kept = vt[sigma > 1e-6 * sigma.max(initial=0.0)]
+                null = np.eye(j1.shape[1]) - kept.T @ kept
                 projected = j2 @ null
                 second = projected.T @ np.linalg.solve(
                     projected @ projected.T + SECONDARY_DAMPING**2 * np.eye(3),

@@ -126,6 +126,19 @@ def test_link_jacobian_matches_finite_differences(arm: SerialArm) -> None:
         np.testing.assert_allclose(jacobian[:3, joint], linear, atol=1e-7)
 
 
+def test_one_pass_poses_and_jacobians_equal_the_per_frame_calls(arm: SerialArm) -> None:
+    frames = ("tool", "link2", "link4")
+    for q in samples(arm, 3, seed=7):
+        for reference in ("world", "local", "spatial"):
+            poses, jacobians = arm.poses_and_jacobians(q, frames, reference)
+            for frame, pose, jacobian in zip(frames, poses, jacobians, strict=True):
+                np.testing.assert_allclose(pose, arm.forward_kinematics(q, frame), atol=1e-14)
+                expected = arm.jacobian(q, frame, reference)
+                np.testing.assert_allclose(jacobian, expected, atol=1e-14)
+    with pytest.raises(ValueError, match="unknown frame 'wrist'"):
+        arm.poses_and_jacobians(q, ("tool", "wrist"))
+
+
 def test_rnea_equals_mujoco_inverse_dynamics(arm: SerialArm) -> None:
     model = arm.mujoco_model()
     data = mujoco.MjData(model)
