@@ -27,7 +27,9 @@ Pre-processing, the authors' own steps as :class:`LogOptions` (all on by default
 data of the paper; switch any off to see the raw log):
 
 * ``trim``: ``process_data.m``'s cleaning: drop the rows before the first idle frame and up to
-  the first command, leading all-zero and not-yet-commanded rows, the frozen object at the end
+  the first command (a log with no idle frame, one whose recording began with the object
+  already held, as the published ``c_25_11``, ``c_25_16`` do, keeps its rows: the MATLAB would
+  keep only the last one), leading all-zero and not-yet-commanded rows, the frozen object at the end
   (after a drop) and a final run of jumps of 4 px or more within the last 60 frames;
 * ``base_frame``: positions relative to the mean hand base, rotated by ``pi - base angle``;
 * ``smoothing``: the centred 13-frame moving average of the marker and object positions
@@ -163,6 +165,8 @@ def trim(rows: np.ndarray) -> np.ndarray:
     if j < count - 1:
         while j < count and abs(references[j].sum()) < 1e-3:  # then up to the first command
             j += 1
+    else:  # no idle frame: the recording started while holding (the published c_25_* logs)
+        j = 0  # (process_data.m would keep its last row only); the steps below still apply
     rows = rows[j:]
     while len(rows) and np.sum(rows[0, 1:] == 0) >= 4:  # leading zero rows
         rows = rows[1:]

@@ -2,6 +2,7 @@
 authors' pre-processing steps, converted to mm and modelled."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from wellposed.models.hand import logs
@@ -84,6 +85,23 @@ def test_pixels_or_a_given_factor(log_files):
     np.testing.assert_allclose(other.frame["object_x"], states[:-1, 0] * 0.5 / 0.2621, atol=1e-5)
     with pytest.raises(ValueError, match="mm_per_pixel must be positive"):
         logs.LogOptions(mm_per_pixel=0.0)
+
+
+def test_a_log_recorded_from_the_hold_is_kept(tmp_path):
+    # the published c_25_* logs have no idle frame: the recording starts with the object held
+    # (references zero, then the commands); process_data.m would keep only the last row
+    states, references = synthetic_path(150, seed=6)
+    rows = logs.encode_path(states, references, logs.STATE_COLUMNS).iloc[6:]  # no stale, idle
+    rows.loc[rows.index[-6:], list(logs.LOG_COLUMNS[1:5])] = 0.4  # servos still read at the fall
+    assert not np.any(np.sum(rows[list(logs.LOG_COLUMNS[1:9])].to_numpy() == 0, axis=1) > 6)
+    holding = rows.iloc[:4].copy()
+    holding[["reference_velocity1", "reference_velocity2"]] = 0.0
+    rows = pd.concat([holding, rows.iloc[4:]], ignore_index=True)  # held, not yet commanded
+    dataset = logs.read_log(logs.write_raw(tmp_path / "held.txt", rows), RAW)
+    assert len(dataset) == len(references)
+    got_states, got_actions, _ = dataset.arrays()
+    np.testing.assert_allclose(got_states, states[:-1], rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(got_actions, references)
 
 
 def test_smoothing_is_the_authors_moving_average(log_files):
