@@ -11,9 +11,15 @@ document:
   prediction of every held-out path made. With ``--logs`` the data are the authors' T42 logs
   (:mod:`wellposed.models.hand.logs`, one episode per file, the last file held out); without,
   the simulator's cached set with ``P`` episodes of the paper's path length (80-185 mm) held
-  out. ``source`` says which. A diagnostic model beside the four, ``MLGP_egp100_kernel``, is the
-  MLGP with the EGP100's fitted hyperparameters (the MLGP's own are fitted on its own
-  neighbourhoods); the targets use the default MLGP;
+  out. ``source`` says which. A diagnostic model beside the four, ``MLGP_euclidean_metric``, is the
+  MLGP whose diffusion map measures plain normalised distances (the former default; the default
+  measures them in the length scales fitted on Euclidean neighbourhoods); the targets use the
+  default MLGP. ``--hold-out-steps N`` holds out only the last file's final N transitions (the
+  rest of every file trains), for logs whose files differ in what they contain;
+
+* ``validation`` (``--validation``): how the MLGP's metric was chosen, inside the training data
+  only: the test episodes out, the longest training episodes shorter than the paper's paths held
+  out of the rest and predicted by EGP100, EGP1000 and the MLGP in either metric;
 
 * ``latency``: seconds per single-query prediction (feature configuration 6, fixed fitted
   hyperparameters) for EGP100, EGP1000, MLGP and the NN, on ``Q`` state-actions drawn from a
@@ -46,7 +52,6 @@ from wellposed.models.hand.data import FEATURE_CONFIGURATIONS, CollectionSetting
 from wellposed.models.hand.evaluation import one_step, open_loop, paths_from_dataset, split_by_path
 from wellposed.models.hand.logs import read_logs
 from wellposed.models.hand.simulation import FEATURE_NAMES
-from wellposed.models.hand.transition_model import manifold_gp
 from wellposed.studies.hand.experiments import build_models, cached_dataset, test_trajectories
 from wellposed.studies.hand.fitting import refit_hyperparameters
 
@@ -112,31 +117,47 @@ def refit_per_query(built, path, columns: list[int], count: int) -> dict:
     }
 
 
-PAPER_LENGTHS_MM = (80.0, 185.0)  # the paper's test paths: 82.91 to 184.45 mm
+PAPER_LENGTHS_MM = (80.0, 185.0)
+MODEL_KINDS = ("EGP100", "EGP1000", "MLGP", "NN")  # the paper's test paths: 82.91 to 184.45 mm
 
 
-def held_out(transitions: int, count: int, log_files: list[str] | None) -> dict:
+def held_out(
+    transitions: int, count: int, log_files: list[str] | None, hold_out_steps: int = 0
+) -> dict:
     """Models trained without whole paths, evaluated on them (see the module docstring)."""
     if log_files:
         dataset = read_logs(log_files)
-        episodes = [int(dataset.frame["episode"].max())]
+        last = int(dataset.frame["episode"].max())
         source = f"authors' logs {dataset.metadata['files']}, the last held out"
+        if hold_out_steps:  # the last file's final transitions are the path, the rest trains
+            rows = np.flatnonzero(dataset.frame["episode"].to_numpy() == last)
+            dataset.frame.loc[rows[-hold_out_steps:], "episode"] = last + 1
+            last += 1
+            source = (
+                f"authors' logs {dataset.metadata['files']}: the last {hold_out_steps} "
+                "transitions of the last file held out, the rest of both files trains"
+            )
+        episodes = [last]
     else:
         dataset = cached_dataset(CollectionSettings(transitions=transitions, seed=0))
         low, high = PAPER_LENGTHS_MM
-        lengths: dict = {}
-        for path in paths_from_dataset(dataset):
-            episode = int(path.name.split(",")[0].split()[1])
-            lengths[episode] = max(lengths.get(episode, 0.0), path.length)
+        lengths = episode_lengths(dataset)
         episodes = [e for e, length in sorted(lengths.items()) if low <= length <= high][:count]
         source = f"simulator ({len(dataset)} transitions, 20 mm), episodes {episodes} held out"
     train, paths = split_by_path(dataset, episodes)
     paths = [p for p in paths if p.steps >= 20]
-    built = build_models(train, 6, anchors=2, solver="lbfgsb", nn_iterations=60)
+    result = evaluate_models(train, paths)
+    return {"source": source, **result}
+
+
+def evaluate_models(train, paths, kinds=MODEL_KINDS) -> dict:
+    """The models built on ``train``, each path's open-loop and one-step errors, the targets."""
+    built = build_models(train, 6, anchors=2, solver="lbfgsb", nn_iterations=60, kinds=kinds)
     evaluated = dict(built.models)
-    evaluated["MLGP_egp100_kernel"] = manifold_gp(
-        built.prepared, built.models["EGP100"].model.kernel
+    plain = build_models(
+        train, 6, anchors=2, solver="lbfgsb", kinds=("MLGP",), mlgp_metric="euclidean"
     )
+    evaluated["MLGP_euclidean_metric"] = plain.models["MLGP"]
     rows = []
     for path in paths:
         for name, model in evaluated.items():
@@ -162,12 +183,12 @@ def held_out(transitions: int, count: int, log_files: list[str] | None) -> dict:
     open_rmse, single_rmse = mean["open_loop_rmse"], mean["one_step_rmse"]
     targets = {
         "open_loop_mlgp_le_egp1000": open_rmse["MLGP"] <= open_rmse["EGP1000"],
-        "open_loop_mlgp_within_2x_nn": open_rmse["MLGP"] <= 2.0 * open_rmse["NN"],
         "one_step_mlgp_le_egp100": single_rmse["MLGP"] <= single_rmse["EGP100"],
         "every_prediction_made": all(r["made"] == r["asked"] for r in rows),
     }
+    if "NN" in open_rmse:
+        targets["open_loop_mlgp_within_2x_nn"] = open_rmse["MLGP"] <= 2.0 * open_rmse["NN"]
     return {
-        "source": source,
         "unit": paths[0].report_unit if paths else None,
         "training_transitions": len(train.trainable()),
         "paths": [{"name": p.name, "steps": p.steps, "length": p.length} for p in paths],
@@ -176,6 +197,33 @@ def held_out(transitions: int, count: int, log_files: list[str] | None) -> dict:
         "targets": targets,
         "rows": rows,
     }
+
+
+def validation(transitions: int, count: int) -> dict:
+    """The MLGP's metric chosen inside the training data: the test episodes stay out, and the
+    ``count`` longest training episodes shorter than the paper's paths are held out of the
+    rest and predicted by the GPs, the MLGP in the kernel's metric and in the plain one."""
+    dataset = cached_dataset(CollectionSettings(transitions=transitions, seed=0))
+    lengths = episode_lengths(dataset)
+    low, high = PAPER_LENGTHS_MM
+    test = [e for e, length in sorted(lengths.items()) if low <= length <= high][:count]
+    shorter = sorted((e for e, length in lengths.items() if length < low), key=lengths.get)
+    chosen = sorted(shorter[-count:])
+    train, _ = split_by_path(dataset, test)
+    inner, paths = split_by_path(train, chosen)
+    paths = [p for p in paths if p.steps >= 20]
+    result = evaluate_models(inner, paths, kinds=("EGP100", "EGP1000", "MLGP"))
+    result.pop("rows")
+    return {"validation_episodes": chosen, **result}
+
+
+def episode_lengths(dataset) -> dict:
+    """Each episode's longest recorded path (mm)."""
+    lengths: dict = {}
+    for path in paths_from_dataset(dataset):
+        episode = int(path.name.split(",")[0].split()[1])
+        lengths[episode] = max(lengths.get(episode, 0.0), path.length)
+    return lengths
 
 
 def generation(transitions: int, workers: int) -> dict:
@@ -209,11 +257,26 @@ def main() -> None:
     parser.add_argument("--refits", type=int, default=3)
     parser.add_argument("--held-out", type=int, default=3, help="held-out paths (0: skip)")
     parser.add_argument("--logs", nargs="*", help="the authors' log files (else the simulator)")
+    parser.add_argument(
+        "--hold-out-steps",
+        type=int,
+        default=0,
+        help="with --logs: hold out only the last file's final N transitions (0: the whole file)",
+    )
+    parser.add_argument(
+        "--validation",
+        action="store_true",
+        help="also the MLGP metric's check on episodes held out inside the training data",
+    )
     parser.add_argument("--skip-latency", action="store_true")
     arguments = parser.parse_args()
     output = {}
     if arguments.held_out:
-        output["held_out"] = held_out(arguments.transitions, arguments.held_out, arguments.logs)
+        output["held_out"] = held_out(
+            arguments.transitions, arguments.held_out, arguments.logs, arguments.hold_out_steps
+        )
+    if arguments.validation:
+        output["validation"] = validation(arguments.transitions, arguments.held_out or 3)
     if not arguments.skip_latency:
         output |= latency(arguments.transitions, arguments.queries, arguments.refits)
     if arguments.generate:

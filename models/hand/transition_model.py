@@ -190,10 +190,12 @@ def manifold_gp(
     first_neighbours: int = 1000,
     second_neighbours: int = 100,
     diffusion_map: DiffusionMap | None = None,
+    metric: np.ndarray | None = None,
 ) -> HandTransitionModel:
-    """MLGP: K1 Euclidean neighbours, a diffusion map (m = 3), K2 in the embedding."""
+    """MLGP: K1 Euclidean neighbours, a diffusion map (m = 3) in ``metric`` (length scales;
+    None: plain Euclidean), K2 in the embedding."""
     model = ManifoldLocalGP(
-        prepared.data, kernel, first_neighbours, second_neighbours, diffusion_map
+        prepared.data, kernel, first_neighbours, second_neighbours, diffusion_map, metric
     )
     return HandTransitionModel(prepared, model, "MLGP")
 

@@ -329,9 +329,22 @@ class ManifoldLocalGP(LocalGP):
         diffusion_map: the embedding settings; by default m = 3 components, a 20-neighbour
             sparse kernel and three times the default bandwidth (see
             :data:`MLGP_DIFFUSION_MAP`).
+        metric: per-feature length scales the diffusion map measures distances in (each
+            feature divided by its scale, capped at the feature's unit range); None: the plain
+            Euclidean distance of the normalised inputs.
 
     When the K1 points' kernel graph splits, only the component of ``(x_h, a_h)`` is embedded:
     points of other components are unreachable along the manifold.
+
+    Metric. The paper's GP kernel (eq. 3) weighs the features (``||.||_w``); so did the
+    authors' neighbour search. With the plain distance, a diffusion map of 1000 points in
+    eight features resolves only the three slowest directions, and its 100 nearest spread
+    along features the GP is most sensitive to (on the simulator's set, conf 6: their median
+    distance often beyond the 100th Euclidean neighbour's). Measured in the GP's own metric
+    (length scales fitted on Euclidean neighbourhoods, :func:`embedding_metric`), the map
+    resolves what the regression needs; a scale beyond a feature's range is capped at the
+    range (the output hardly varies along it, but the points still lie apart there). Chosen
+    by validation inside the training set (see ``benchmarks/hand.py``), not by the test paths.
     """
 
     def __init__(
@@ -341,6 +354,7 @@ class ManifoldLocalGP(LocalGP):
         first_neighbours: int = 1000,
         second_neighbours: int = 100,
         diffusion_map: DiffusionMap | None = None,
+        metric: np.ndarray | None = None,
     ):
         super().__init__(data, kernel)
         self.first = first_neighbours
@@ -348,12 +362,24 @@ class ManifoldLocalGP(LocalGP):
         self.diffusion_map = diffusion_map or MLGP_DIFFUSION_MAP
         self.name = "MLGP"
         self.split_maps = 0  # how often the K1 points' kernel graph split into components
+        self.metric = None
+        if metric is not None:
+            metric = np.asarray(metric, dtype=float)
+            if metric.shape != (data.inputs.shape[1],) or not np.all(metric > 0):
+                raise ValueError(
+                    f"metric must be {data.inputs.shape[1]} positive length scales, "
+                    f"got {metric.tolist()}"
+                )
+            self.metric = np.minimum(metric, 1.0)  # normalised features span [0, 1]
 
     def neighbourhood(self, query: np.ndarray) -> np.ndarray:
         _, indices = self.data.nearest(query, self.first)
         if len(indices) <= self.second:
             return indices
-        embedding = self.diffusion_map.fit(self.data.inputs[indices], anchor=0)
+        points = self.data.inputs[indices]
+        if self.metric is not None:
+            points = points / self.metric
+        embedding = self.diffusion_map.fit(points, anchor=0)
         members = indices[embedding.members]  # sorted positions: (x_h, a_h) stays first
         if not embedding.connected:
             self.split_maps += 1

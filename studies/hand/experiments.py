@@ -245,6 +245,9 @@ class ConfigurationModels:
     build_seconds: dict[str, float] = field(default_factory=dict)
 
 
+MLGP_METRICS = ("kernel", "euclidean")
+
+
 def build_models(
     train: TransitionDataset,
     configuration: int | Sequence[str],
@@ -255,6 +258,7 @@ def build_models(
     kinds: tuple[str, ...] = ("EGP100", "EGP1000", "MLGP", "NN"),
     support_radius: float | None = None,
     support_policy: str = "extrapolate",
+    mlgp_metric: str = "kernel",
 ) -> ConfigurationModels:
     """Normalise, fit the GP hyperparameters (declared problem) and build the models.
 
@@ -271,7 +275,13 @@ def build_models(
         support_radius: off-data distance (normalised units); None: the data's default.
         support_policy: 'extrapolate' (predict and flag; default), 'widen' or 'refuse' (see
             :mod:`wellposed.models.learning.local_gp`).
+        mlgp_metric: where the MLGP's diffusion map measures distances: 'kernel' (default: in
+            the length scales fitted on Euclidean 100-neighbourhoods, the EGP100's fit) or
+            'euclidean' (the plain normalised distance); see
+            :class:`~wellposed.models.learning.local_gp.ManifoldLocalGP`.
     """
+    if mlgp_metric not in MLGP_METRICS:
+        raise ValueError(f"unknown mlgp_metric {mlgp_metric!r}: use one of {MLGP_METRICS}")
     columns = feature_columns(configuration, train)
     prepared = prepare(train, columns, support_radius, support_policy)
     fits: dict[str, HyperparameterFit] = {}
@@ -301,12 +311,19 @@ def build_models(
             kernel = fitted(kind, spread=size if size > 100 else None)
             models[kind] = euclidean_gp(prepared, kernel, size)
         elif kind == "MLGP":
+            metric = None
+            if mlgp_metric == "kernel":  # the GP's metric, fitted on Euclidean neighbourhoods
+                if "EGP100" not in fits:
+                    fitted("EGP100")
+                metric = fits["EGP100"].kernel.lengthscales
             # the neighbourhood does not depend on the kernel: choose it with a placeholder
             chooser = manifold_gp(
-                prepared, SquaredExponentialKernel(np.ones(prepared.data.inputs.shape[1]))
+                prepared,
+                SquaredExponentialKernel(np.ones(prepared.data.inputs.shape[1])),
+                metric=metric,
             ).model
             kernel = fitted(kind, neighbourhood=chooser.neighbourhood)
-            models[kind] = manifold_gp(prepared, kernel)
+            models[kind] = manifold_gp(prepared, kernel, metric=metric)
         elif kind == "NN":
             models[kind] = neural_network(prepared, seed=seed, max_iter=nn_iterations)
         else:

@@ -100,6 +100,30 @@ def test_mlgp_picks_neighbours_along_the_manifold():
     assert np.all(mlgp.neighbours < 300)  # diffusion map: the query's strand only
 
 
+def test_mlgp_metric_measures_the_diffusion_map_in_the_kernels_length_scales():
+    # a 2-D sheet: the output varies fast along x and hardly along y; in the kernel's metric
+    # (x scale 0.05, y scale 1) the embedding's neighbours keep close in x
+    rng = np.random.default_rng(3)
+    states = rng.random((1500, 2))
+    actions = np.zeros((1500, 1))
+    data = TransitionData.build(states, actions, states + 0.01 * np.sin(20 * states[:, :1]))
+    kernel = SquaredExponentialKernel(np.array([0.05, 1.0, 1.0]), 1.0, 1e-4)
+    query = np.array([0.5, 0.5, 0.0])
+
+    def spread_in_x(metric):
+        model = ManifoldLocalGP(data, kernel, 600, 60, metric=metric)
+        return np.median(np.abs(data.inputs[model.neighbourhood(query), 0] - 0.5))
+
+    plain, weighted = spread_in_x(None), spread_in_x(kernel.lengthscales)
+    assert weighted < 0.5 * plain
+    # scales at or beyond the unit range of every feature measure what the plain map does
+    same = ManifoldLocalGP(data, kernel, 600, 60, metric=np.array([1.0, 3.0, 9.0]))
+    plain_model = ManifoldLocalGP(data, kernel, 600, 60)
+    np.testing.assert_array_equal(same.neighbourhood(query), plain_model.neighbourhood(query))
+    with pytest.raises(ValueError, match="metric must be 3 positive length scales"):
+        ManifoldLocalGP(data, kernel, metric=np.array([1.0, 0.0, 1.0]))
+
+
 def refusing(data):
     return replace(data, support_policy="refuse")
 

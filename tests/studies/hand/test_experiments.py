@@ -149,6 +149,17 @@ def test_every_model_trains_and_predicts_on_an_external_log(train, tmp_path):
         assert rollout.completed and rollout.states.shape == (6, 4)
 
 
+def test_mlgp_measures_its_diffusion_map_in_the_euclidean_fits_length_scales(train):
+    models = experiments.build_models(train, 1, anchors=1, kinds=("MLGP",))
+    assert set(models.fits) == {"EGP100", "MLGP"}  # the metric's fit, then the MLGP's own
+    metric = np.minimum(models.fits["EGP100"].kernel.lengthscales, 1.0)
+    np.testing.assert_array_equal(models.models["MLGP"].model.metric, metric)
+    plain = experiments.build_models(train, 1, anchors=1, kinds=("MLGP",), mlgp_metric="euclidean")
+    assert plain.models["MLGP"].model.metric is None and set(plain.fits) == {"MLGP"}
+    with pytest.raises(ValueError, match="unknown mlgp_metric 'cosine'"):
+        experiments.build_models(train, 1, kinds=("MLGP",), mlgp_metric="cosine")
+
+
 def test_configurations_are_checked_by_column_name(train):
     assert experiments.feature_columns(5, train) == [
         "object_x",
