@@ -14,8 +14,9 @@ document:
   out. ``source`` says which. A diagnostic model beside the four, ``MLGP_euclidean_metric``, is the
   MLGP whose diffusion map measures plain normalised distances (the former default; the default
   measures them in the length scales fitted on Euclidean neighbourhoods); the targets use the
-  default MLGP. ``--hold-out-steps N`` holds out only the last file's final N transitions (the
-  rest of every file trains), for logs whose files differ in what they contain;
+  default MLGP. Each path's ``standing_still`` is the open-loop RMSE of predicting no motion
+  (what a model must beat). ``--hold-out-steps N`` holds out only the last file's final N
+  transitions (the rest of every file trains), for logs whose files differ in what they hold;
 
 * ``validation`` (``--validation``): how the MLGP's metric was chosen, inside the training data
   only: the test episodes out, the longest training episodes shorter than the paper's paths held
@@ -49,7 +50,14 @@ import time
 import numpy as np
 
 from wellposed.models.hand.data import FEATURE_CONFIGURATIONS, CollectionSettings, collect
-from wellposed.models.hand.evaluation import one_step, open_loop, paths_from_dataset, split_by_path
+from wellposed.models.hand.evaluation import (
+    error_unit,
+    one_step,
+    open_loop,
+    paths_from_dataset,
+    rmse,
+    split_by_path,
+)
 from wellposed.models.hand.logs import read_logs
 from wellposed.models.hand.simulation import FEATURE_NAMES
 from wellposed.studies.hand.experiments import build_models, cached_dataset, test_trajectories
@@ -191,12 +199,21 @@ def evaluate_models(train, paths, kinds=MODEL_KINDS) -> dict:
     return {
         "unit": paths[0].report_unit if paths else None,
         "training_transitions": len(train.trainable()),
-        "paths": [{"name": p.name, "steps": p.steps, "length": p.length} for p in paths],
+        "paths": [
+            {"name": p.name, "steps": p.steps, "length": p.length, "standing_still": still(p)}
+            for p in paths
+        ],
         "mean_open_loop_rmse": open_rmse,
         "mean_one_step_rmse": single_rmse,
         "targets": targets,
         "rows": rows,
     }
+
+
+def still(path) -> float:
+    """Open-loop RMSE of a model that predicts no motion (the floor a model must beat)."""
+    factor = error_unit(path.unit)[1]
+    return factor * rmse(path.positions[1:], np.repeat(path.positions[:1], path.steps, axis=0))
 
 
 def validation(transitions: int, count: int) -> dict:

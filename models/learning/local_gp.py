@@ -6,7 +6,8 @@ Only the neighbours of the query take part in the regression (Sintov et al., sec
   K = 100 or 1000, then the GP;
 * **MLGP** (:class:`ManifoldLocalGP`): the K1 = 1000 Euclidean nearest (the closest training
   pair ``(x_h, a_h)`` among them), a diffusion map of those K1 inputs reduced to m = 3
-  coordinates, the K2 = 100 nearest to ``(x_h, a_h)`` *in the embedding*, then the GP.
+  coordinates (distances in the GP's metric when given one: ``metric=``, the length scales),
+  the K2 = 100 nearest to ``(x_h, a_h)`` *in the embedding*, then the GP.
 
 Spaces. Every array here lives in the model's normalised space: inputs are the state-action
 vector ``z = [x, a]`` with each feature min-max scaled to [0, 1]; outputs are the state change
