@@ -172,20 +172,26 @@ class CompiledProblem:
         self.cache: dict[Any, Any] = {}  # back-ends keep built solvers here, per declaration
 
     def enable_jit(self, flags: tuple[str, ...] = ("-O1",)) -> None:
-        """Compile the batched form to C (needs a C compiler; ~1 s once, then ~5x faster).
+        """Compile the batched form, and the blocks of its linear solves and envelopes, to C
+        (needs a C compiler; values unchanged).
 
-        Worth it for sampled problems evaluated many times (swarms); values are unchanged.
+        Worth it for sampled problems evaluated many times (swarms) once the compile pays:
+        ~1 s for small problems; on the Stewart reference task (41 samples) 30 s at -O1 under
+        load for a 3-6x faster evaluation.
         """
         if self.cache.get("jit"):
             return
-        f_and_g = self._stacked(self.X, self.Z, self.P)
-        self._stacked = ca.Function(
-            "stacked_jit",
-            [self.X, self.Z, self.P],
-            [f_and_g],
-            {"jit": True, "compiler": "shell", "jit_options": {"flags": list(flags)}},
-        )
-        self._maps = {key: value for key, value in self._maps.items() if key[0] != 0}
+        options = {"jit": True, "compiler": "shell", "jit_options": {"flags": list(flags)}}
+
+        def compiled(function: ca.Function) -> ca.Function:
+            inputs = function.sx_in() if function.is_a("SXFunction") else function.mx_in()
+            return ca.Function(f"{function.name()}_jit", inputs, function.call(inputs), options)
+
+        # the batched form and the implicit quantities' blocks and envelopes
+        self._stacked = compiled(self._stacked)
+        self._implicit = [compiled(function) for function in self._implicit]
+        self._envelope_functions = [compiled(function) for function in self._envelope_functions]
+        self._maps = {}
         self.cache["jit"] = True
 
     # ------------------------------------------------------------------ vectors

@@ -48,7 +48,10 @@ path also holds the nominal limits between the samples: :meth:`StewartLayout.che
 that on a fine re-sampling.
 
 Leg forces are declared with ``Problem.linear_solve`` (``J^T f = w`` per sample): IPOPT gets
-them lifted, the swarm solves them numerically.
+them lifted, the swarm solves them numerically. Built with ``symbolics="mx"``
+(``wp.build(name, symbolics="mx")``) the per-sample terms are the model's one-sample Function
+mapped over the samples (one call node, derivatives per sample: IPOPT's build takes 0.4-2 s
+instead of 4-60 s on the scalar graphs), with the same values.
 
 What a factory hands on sits in ``problem.metadata``: ``"layout"`` (:class:`StewartLayout`,
 also :func:`layout_of`) and, for the energy and mixed problems, ``"energy"`` (the energy term's
@@ -511,7 +514,7 @@ def _build(
             "travel_time", lower=travel_time_bounds[0], upper=travel_time_bounds[1], init=start_tf
         )
     else:
-        tf = ca.SX(layout.travel_time)
+        tf = float(layout.travel_time)
 
     if layout.orientation == "varied":
         points = basis.control_points(move.start, move.end, free)
@@ -525,21 +528,12 @@ def _build(
     if layout.jerk_limit is not None:
         for tau in (layout.tau, np.maximum(layout.tau - 1e-9, 0.0)):
             jerks.append(ca.mtimes(ca.sparsify(ca.DM(basis.jerk_matrix(tau))), points) / tf**3)
-    columns: dict[str, list[ca.SX]] = {"lengths": [], "speeds": [], "det": [], "jerks": []}
-    matrices, rhs = [], []
-    for k in range(layout.samples):
-        terms = model.planning_terms(poses[k, :].T, rates[k, :].T, accels[k, :].T)
-        matrices.append(terms["jacobian_transposed"])
-        rhs.append(terms["generalised_force"])
-        columns["lengths"].append(terms["leg_lengths"])
-        columns["speeds"].append(terms["leg_speeds"])
-        columns["det"].append(terms["jacobian_det"] / layout.home_det)
-        for one_sided in jerks:
-            columns["jerks"].append(
-                model.leg_jerks(poses[k, :].T, rates[k, :].T, accels[k, :].T, one_sided[k, :].T)
-            )
+    if p.symbolics == "mx":
+        columns, matrices, rhs = _sample_terms_mapped(model, layout, poses, rates, accels, jerks)
+    else:
+        columns, matrices, rhs = _sample_terms(model, layout, poses, rates, accels, jerks)
     forces = p.linear_solve("forces", matrices, rhs)
-    lengths, speeds = ca.horzcat(*columns["lengths"]), ca.horzcat(*columns["speeds"])
+    lengths, speeds = columns["lengths"], columns["speeds"]
     lo, hi = platform.leg_length_limits
     stroke_margin = layout.margin * (hi - lo)
     f_max = platform.force_limit * (1 - layout.margin)
@@ -549,13 +543,13 @@ def _build(
     p.subject_to("leg_speed", speeds, lower=-v_max, upper=v_max)
     if layout.singularity_ratio is not None:
         ratio = layout.singularity_ratio * (1 + layout.margin)  # holds between the samples too
-        p.subject_to("singularity", ca.horzcat(*columns["det"]), lower=ratio)
+        p.subject_to("singularity", columns["det"], lower=ratio)
     if jerks:
         # Five times the margin: between the samples a leg's jerk moves further than the other
         # quantities (measured on the reference task: 10.75 m/s^3 on a fine re-sampling against
         # 9.8 on a grid tightened by the plain margin)
         j_max = layout.jerk_limit * (1 - 5 * layout.margin)
-        p.subject_to("leg_jerk", ca.horzcat(*columns["jerks"]), lower=-j_max, upper=j_max)
+        p.subject_to("leg_jerk", columns["jerks"], lower=-j_max, upper=j_max)
 
     if layout.kind == "min_force":  # the peak of +-f over legs and samples: no search dimension
         p.minimize(p.epigraph("peak_force", ca.vertcat(ca.vec(forces), -ca.vec(forces))))
@@ -587,6 +581,46 @@ def _build(
         lam_symbol = p.parameter("lam", lam)
         p.minimize(mu_symbol * lam_symbol * tf + (1 - mu_symbol) * energy)
     return p
+
+
+def _sample_terms(model, layout, poses, rates, accels, jerks):
+    """The per-sample terms as scalar (SX) graphs, sample by sample: the columns (leg lengths,
+    speeds, det J ratio and jerks, one column per sample) and each sample's ``J^T`` and ``w``."""
+    columns: dict[str, list[ca.SX]] = {"lengths": [], "speeds": [], "det": [], "jerks": []}
+    matrices, rhs = [], []
+    for k in range(layout.samples):
+        terms = model.planning_terms(poses[k, :].T, rates[k, :].T, accels[k, :].T)
+        matrices.append(terms["jacobian_transposed"])
+        rhs.append(terms["generalised_force"])
+        columns["lengths"].append(terms["leg_lengths"])
+        columns["speeds"].append(terms["leg_speeds"])
+        columns["det"].append(terms["jacobian_det"] / layout.home_det)
+        for one_sided in jerks:
+            columns["jerks"].append(
+                model.leg_jerks(poses[k, :].T, rates[k, :].T, accels[k, :].T, one_sided[k, :].T)
+            )
+    return {name: ca.horzcat(*parts) for name, parts in columns.items() if parts}, matrices, rhs
+
+
+def _sample_terms_mapped(model, layout, poses, rates, accels, jerks):
+    """:func:`_sample_terms` on matrix (MX) graphs: the model's one-sample Function mapped over
+    the samples, a single call node (its derivatives are those of one sample, mapped) instead
+    of every sample's scalar graph; the jerks' columns interleave the two one-sided values of
+    each sample as the SX form does."""
+    count = layout.samples
+    terms = model.functions["planning_terms"].map(count)(pose=poses.T, rate=rates.T, accel=accels.T)
+    columns = {
+        "lengths": terms["leg_lengths"],
+        "speeds": terms["leg_speeds"],
+        "det": terms["jacobian_det"] / layout.home_det,
+    }
+    if jerks:
+        leg_jerks = model.functions["leg_jerks"].map(count)
+        sides = [leg_jerks(poses.T, rates.T, accels.T, one_sided.T) for one_sided in jerks]
+        columns["jerks"] = ca.reshape(ca.vertcat(*sides), 6, len(sides) * count)
+    matrices = ca.horzsplit(terms["jacobian_transposed"], 6)
+    rhs = ca.horzsplit(terms["generalised_force"], 1)
+    return columns, matrices, rhs
 
 
 # ---------------------------------------------------------------------- registered problems

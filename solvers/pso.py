@@ -22,7 +22,9 @@ Variants (option ``variant``):
   constriction velocities, Deb's feasibility rules (feasible beats infeasible; among feasible,
   lower objective; among infeasible, smaller summed violation), an epsilon level only for
   equality constraints, no repair, no restarts. ``inertia`` is the same swarm with the
-  Shi-Eberhart rule. Optionally a ring topology or a static penalty.
+  Shi-Eberhart rule. Optionally a ring topology or a static penalty (the search then ranks
+  ``f + penalty * summed violation``, and the result is the best feasible point it evaluated,
+  if any: the penalised best may lie just outside the feasible set).
 
 The whole swarm is evaluated in one call of the problem's batched form. Positions are clipped
 to the finite box, which a swarm needs, and the clipped velocity components are reflected with
@@ -249,11 +251,19 @@ class ParticleSwarm(Backend):
         per_iteration = 2 * n if perturbation > 0 else n
         box = np.where(width > 0, width, 1.0)
 
+        # penalty mode searches on f + penalty * v; the best feasible point it evaluates is
+        # kept apart (the penalised best may lie just outside the feasible set)
+        feasible_best: list[Any] = [np.inf, None]
+
         def evaluate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             evaluation = compiled.evaluate(X)
             f, v = evaluation.objective, evaluation.violation_sum
             v = np.where(np.isnan(v), np.inf, v)
             if penalty_mode:
+                ok = np.flatnonzero(evaluation.violation <= tol)
+                if ok.size and f[ok].min() < feasible_best[0]:
+                    best = ok[np.argmin(f[ok])]
+                    feasible_best[:] = [float(f[best]), X[best].copy()]
                 return f + float(options["penalty"]) * v, np.zeros_like(v)
             return f, v
 
@@ -385,8 +395,13 @@ class ParticleSwarm(Backend):
                 swarm_stall, restarts = 0, restarts + 1
 
         g = _best_index(pf, pv, tol)
-        # in penalty mode pv is all zeros: the true violation decides
-        violation = compiled.evaluate(P[g][None, :]).violation[0] if penalty_mode else pv[g]
+        best_x = P[g].copy()
+        if penalty_mode:  # the best feasible point evaluated, else the penalised best
+            if feasible_best[1] is not None:
+                best_x = feasible_best[1]
+            violation = compiled.evaluate(best_x[None, :]).violation[0]
+        else:
+            violation = pv[g]
         code = "feasible" if violation <= self.tolerance else "infeasible"  # as the Result judges
         stats = {"termination": termination, "chi": chi, "epsilon0": eps0}
         if epsilon_variant:
@@ -402,7 +417,7 @@ class ParticleSwarm(Backend):
                 width,
             )
         return Outcome(
-            x=P[g].copy(),
+            x=best_x,
             code=code,
             iterations=iteration,
             evaluations=evaluations,

@@ -35,6 +35,18 @@ EXACT_HESSIAN = {"mu_strategy": "adaptive"}
 QUASI_NEWTON = {"mu_strategy": "adaptive", "hessian_approximation": "limited-memory"}
 
 
+# IPOPT gets the matrix (MX) declaration: the model's one-sample Function mapped over the
+# samples, whose derivatives are built per sample (measured on the five CASES, one core under
+# load ~7: IPOPT's build 0.4-2.2 s against 4.5-60 s on the scalar graphs, the same optima to
+# 1e-10). The swarm keeps the scalar (SX) one, which it evaluates 1.8x faster.
+IPOPT_SYMBOLICS = "mx"
+
+
+def ipopt_build(name: str, **options: Any) -> wp.Problem:
+    """``name`` built for IPOPT (:data:`IPOPT_SYMBOLICS`)."""
+    return wp.build(name, symbolics=IPOPT_SYMBOLICS, **options)
+
+
 def ipopt_options_for(name: str) -> dict[str, Any]:
     """The IPOPT options the Stewart experiments use: the exact Hessian except for the time
     problem, where L-BFGS converges as well and skips the Hessian's build. Measured: from the
@@ -159,16 +171,17 @@ def plan_case(
     polish by IPOPT, check both finely."""
     problem = wp.build(name, **(options or {}))
     return PlannedCase(
-        label, problem, *_solve_case(problem, name, seed, pso_options, ipopt_options)
+        label, problem, *_solve_case(problem, name, options, seed, pso_options, ipopt_options)
     )
 
 
-def _solve_case(problem, name, seed, pso_options, ipopt_options):
-    """The swarm's and IPOPT's results on ``problem`` and their fine re-sampling checks."""
+def _solve_case(problem, name, options, seed, pso_options, ipopt_options):
+    """The swarm's results on ``problem``, IPOPT's from the swarm's point on the same problem
+    built for it (:func:`ipopt_build`), and both fine re-sampling checks."""
     start = scaled_straight_line(problem)
     swarm = wp.solve(problem, "pso", seed=seed, init=start, **(pso_options or {}))
     ipopt = ipopt_options_for(name) if ipopt_options is None else ipopt_options
-    polished = wp.solve(problem, "ipopt", init=swarm, **ipopt)
+    polished = wp.solve(ipopt_build(name, **(options or {})), "ipopt", init=swarm.x, **ipopt)
     layout = layout_of(problem)
     return (
         swarm,
@@ -180,7 +193,8 @@ def _solve_case(problem, name, seed, pso_options, ipopt_options):
 
 def _solve_case_by_name(name, options, seed, pso_options, ipopt_options):
     """:func:`_solve_case` in a worker process: only the (picklable) results come back."""
-    return _solve_case(wp.build(name, **(options or {})), name, seed, pso_options, ipopt_options)
+    problem = wp.build(name, **(options or {}))
+    return _solve_case(problem, name, options, seed, pso_options, ipopt_options)
 
 
 def _peer_by_name(name, options, solver, seed, evaluations):
@@ -268,7 +282,7 @@ def gap_study(
     options = {k: v for k, v in (options or {}).items() if k not in ("control_points", "samples")}
     certificates = []
     for count in counts:
-        problem = wp.build(
+        problem = ipopt_build(
             "stewart/time", control_points=count, samples=4 * (count + 3) + 1, **options
         )
         result = wp.solve(problem, "ipopt", **ipopt)
@@ -358,7 +372,9 @@ def mu_sweep(
     mu, every other mu's solution is evaluated at this mu (it is feasible for all of them: only
     the objective depends on mu) and, where one scores better than this mu's own, IPOPT is
     started from it, for up to ``rounds`` passes; ``Sweep.repolished`` counts those runs.
-    ``options`` are factory options of ``stewart/mixed`` (``problem`` must match them).
+    ``options`` are factory options of ``stewart/mixed`` (``problem`` must match them). The
+    sweep keeps the scalar (SX) declaration: on the matrix one IPOPT stopped the small task's
+    mu = 1 in an error in the step computation (at the same objective to 3e-11).
     """
     from wellposed.studies.storage import StudyDatabase
     from wellposed.studies.study import Study
@@ -498,8 +514,8 @@ def singularity_side(label: str, name: str, options: dict[str, Any]) -> Singular
     """``name`` with the default singularity constraint and without it, IPOPT from the
     declared start for both (no choice of start favours either)."""
     ipopt = ipopt_options_for(name)
-    constrained_problem = wp.build(name, **options)
-    free_problem = wp.build(name, singularity_ratio=None, **options)
+    constrained_problem = ipopt_build(name, **options)
+    free_problem = ipopt_build(name, singularity_ratio=None, **options)
     constrained = wp.solve(constrained_problem, "ipopt", **ipopt)
     free = wp.solve(free_problem, "ipopt", **ipopt)
     layout = layout_of(constrained_problem)
@@ -563,8 +579,8 @@ def smooth_delivery(
 ) -> SmoothDelivery:
     """The time problem with every leg's jerk limited, by IPOPT from ``init`` (the
     jerk-free optimum), certified by toppra."""
-    problem = wp.build("stewart/time", jerk_limit=jerk_limit, **options)
-    result = wp.solve(problem, "ipopt", init=init, **ipopt_options_for("stewart/time"))
+    problem = ipopt_build("stewart/time", jerk_limit=jerk_limit, **options)
+    result = wp.solve(problem, "ipopt", init=init.x, **ipopt_options_for("stewart/time"))
     layout = layout_of(problem)
     motion = layout.motion(result.x)
     profile = motion_profile(layout.model, motion, SMOOTH_SAMPLES)

@@ -41,6 +41,7 @@ from wellposed.studies.stewart.planning import (
     bound_multiplier,
     certify,
     gap_study,
+    ipopt_build,
     ipopt_options_for,
     monotone,
     mu_sweep,
@@ -321,8 +322,8 @@ def reproduce(quick: bool = True, out: Path = Path("out/stewart")) -> Report:
             "nothing charges for holding the load",
         ),
     ):
-        variant = wp.build("stewart/energy", **VARIED, **options)
-        solved = wp.solve(variant, "ipopt", init=energy_case.polished, **ipopt)
+        variant = ipopt_build("stewart/energy", **VARIED, **options)
+        solved = wp.solve(variant, "ipopt", init=energy_case.polished.x, **ipopt)
         tf_variant = float(solved.x["travel_time"])
         at_bound = " (at the upper bound)" if tf_variant > high - 1e-3 else ""
         report.row(

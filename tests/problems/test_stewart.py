@@ -320,3 +320,46 @@ def test_reference_task_needs_the_tilt_it_declares():
         assert 110 < np.abs(model.forces(pose, np.zeros(6), np.zeros(6))).max() < 130
     with pytest.raises(DeclarationError, match="force limit"):
         wp.build("stewart/time", force_limit=80.0, control_points=3, samples=25)
+
+
+@pytest.mark.parametrize(
+    "name, options",
+    [
+        ("stewart/min_force", {}),
+        ("stewart/min_force", {"orientation": "varied"}),
+        ("stewart/time", {"jerk_limit": 50.0}),
+        ("stewart/energy", {}),
+        ("stewart/mixed", {"energy_form": "dissipated", "orientation": "varied"}),
+    ],
+)
+def test_matrix_declaration_evaluates_as_the_scalar_one(name, options):
+    """symbolics='mx' maps the model's one-sample Function over the samples: the swarm's
+    reduced form and the lifted NLP give the scalar declaration's numbers."""
+    scalar = wp.build(name, **options, **SMALL)
+    matrix = wp.build(name, symbolics="mx", **options, **SMALL)
+    assert matrix.symbolics == "mx" and scalar.symbolics == "sx"
+    a, b = scalar.compiled(), matrix.compiled()
+    assert a.constraint_slices == b.constraint_slices
+    rng = np.random.default_rng(4)
+    X = a.init + rng.normal(0, 0.004, (5, a.nx))
+    if "travel_time" in a.variable_slices:
+        X[:, a.variable_slices["travel_time"]] = 1.2
+    want, got = a.evaluate(X), b.evaluate(X)
+    np.testing.assert_allclose(got.objective, want.objective, rtol=1e-12)
+    np.testing.assert_allclose(got.constraints, want.constraints, rtol=1e-12, atol=1e-12)
+    import casadi as ca
+
+    for compiled in (a, b):
+        nlp = compiled.lifted()
+        f = ca.Function("f", [nlp.x, nlp.p], [nlp.f, nlp.g])
+        value, g = f(compiled.lift(X[0]), compiled.parameter_vector())
+        assert float(value) == pytest.approx(float(want.objective[0]), rel=1e-10)
+        np.testing.assert_allclose(np.asarray(g).ravel()[: a.ng], want.constraints[0],
+                                   rtol=1e-9, atol=1e-9)  # fmt: skip
+
+
+def test_matrix_declaration_reaches_the_scalar_optimum():
+    scalar = wp.solve(wp.build("stewart/min_force", **SMALL), "ipopt")
+    matrix = wp.solve(wp.build("stewart/min_force", symbolics="mx", **SMALL), "ipopt")
+    assert scalar.success and matrix.success
+    assert matrix.objective == pytest.approx(scalar.objective, rel=1e-8)

@@ -1,5 +1,6 @@
 """The particle swarm: determinism, variants, stopping rules, constraint handling, history."""
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -152,3 +153,39 @@ def test_pso_ipopt_polishes_several_swarm_points_and_keeps_the_best():
     # polishing only the swarm's best point would have ended in a worse local optimum
     assert result.objective < polished[0]["objective"] - 0.1
     assert result.stats["polished_index"] > 0 and result.success
+
+
+def test_jit_compiles_the_implicit_quantities_too():
+    """A linear solve and an epigraph (their blocks and envelopes are compiled as well)."""
+
+    def declared():
+        p = wp.Problem("jit_implicit")
+        x = p.variable("x", 2, lower=-1.0, upper=1.0, init=0.3)
+        a = ca.vertcat(ca.horzcat(2 + x[0] ** 2, x[1]), ca.horzcat(x[1], 3 + ca.sin(x[0])))
+        z = p.linear_solve("z", [a], [ca.vertcat(1 + x[0], x[1] ** 2 - 0.5)])
+        p.subject_to("c", x[0] + x[1], upper=0.5)
+        p.minimize(p.epigraph("peak", ca.vertcat(z, -z)) + 0.1 * ca.sumsqr(x))
+        return p
+
+    plain = wp.solve(declared(), "pso", seed=2, max_iter=30)
+    problem = declared()
+    jitted = wp.solve(problem, "pso", seed=2, max_iter=30, jit=True)
+    compiled = problem.compiled()
+    assert [f.name() for f in compiled._implicit + compiled._envelope_functions] == [
+        "blocks0_jit",
+        "envelope0_jit",
+    ]
+    assert jitted.history["objective"] == pytest.approx(plain.history["objective"], rel=1e-12)
+    np.testing.assert_allclose(jitted.x["x"], plain.x["x"], rtol=1e-12)
+
+
+def test_penalty_mode_reports_the_best_feasible_point_it_evaluated():
+    """With a weight too small to be exact, the penalised best of G04 lies outside the
+    feasible set; the result is the best feasible point the swarm evaluated."""
+    problem = wp.build("classic/g04")
+    options = {"seed": 0, "variant": "paper", "constraints": "penalty", "max_iter": 100}
+    weak = wp.solve(problem, "pso", penalty=1e-3, **options)
+    assert weak.feasible
+    compiled = problem.compiled()
+    evaluation = compiled.evaluate(compiled.pack(weak.x)[None, :])
+    assert evaluation.violation[0] <= 1e-6 and weak.objective == evaluation.objective[0]
