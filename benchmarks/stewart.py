@@ -1,17 +1,18 @@
 """Stewart planning benchmark: per problem, the swarm against IPOPT, and toppra's time.
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/stewart.py [--full] [--seeds N]``. The
-problems, their sizes (the reference task, 5 free control points, 25 samples) and the swarm's
+problems, their sizes (the reference task, 5 free control points, 41 samples) and the swarm's
 budget and start (:func:`~wellposed.studies.stewart.planning.scaled_straight_line`) are the
 reproduction's (:data:`~wellposed.studies.stewart.planning.CASES`,
-:func:`~wellposed.studies.stewart.planning.swarm_options`: ``wellposed reproduce stewart``'s
-quick budget by default, its full one with ``--full``). Prints one JSON document with, per
-problem:
+:func:`~wellposed.studies.stewart.planning.swarm_options`, per problem: ``wellposed reproduce
+stewart``'s quick budget by default, its full one with ``--full``). Prints one JSON document
+with, per problem:
 
 * ``pso``: objective (median and best over the seeds), evaluations and wall time (median; it
   includes building the problem and the start search, as IPOPT's includes its build);
-* ``ipopt``: IPOPT from the declared start (the straight line), independent of the swarm, with
-  the reproduction's options
+* ``ipopt``: IPOPT from the declared start (the straight line), independent of the swarm, on
+  the problem built as the reproduction builds it for IPOPT
+  (:func:`~wellposed.studies.stewart.planning.ipopt_build`: matrix symbolics) with its options
   (:func:`~wellposed.studies.stewart.planning.ipopt_options_for`): objective, iterations,
   evaluations, ``build_time`` (``stats["build_time"]``: CasADi's derivatives and IPOPT's set-up,
   paid once per built problem), ``solve_time`` (the first solve's wall time less the build),
@@ -36,6 +37,7 @@ import wellposed as wp
 from wellposed.studies.stewart.planning import (
     CASES,
     certify,
+    ipopt_build,
     ipopt_options_for,
     scaled_straight_line,
     swarm_options,
@@ -52,7 +54,7 @@ def bench_problem(name: str, options: dict, ipopt: dict, pso: dict, seeds: int) 
         swarms.append(wp.solve(fresh, "pso", seed=seed, init=scaled_straight_line(fresh), **pso))
         swarm_times.append(time.perf_counter() - started)
     started = time.perf_counter()
-    problem = wp.build(name, **options)
+    problem = ipopt_build(name, **options)
     first = wp.solve(problem, "ipopt", **ipopt)
     ipopt_total = time.perf_counter() - started  # declaration, derivatives, set-up and solve
     again = wp.solve(problem, "ipopt", **ipopt)
@@ -107,11 +109,17 @@ def main() -> None:
     parser.add_argument("--full", action="store_true", help="the reproduction's full budget")
     parser.add_argument("--seeds", type=int, default=3, help="swarm seeds (median reported)")
     arguments = parser.parse_args()
-    pso = swarm_options(quick=not arguments.full)
+    quick = not arguments.full
     rows = [
         {
             "label": label,
-            **bench_problem(name, dict(options), ipopt_options_for(name), pso, arguments.seeds),
+            **bench_problem(
+                name,
+                dict(options),
+                ipopt_options_for(name),
+                swarm_options(quick, name),
+                arguments.seeds,
+            ),
         }
         for label, name, options in CASES
     ]

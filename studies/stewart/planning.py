@@ -76,13 +76,46 @@ CASES = (
 )
 
 
-def swarm_options(quick: bool) -> dict[str, Any]:
-    """The swarm in the reproduction: the paper's plain swarm (``variant="paper"``), 40
-    particles, 400 iterations (quick), or 60 particles, up to 1000 iterations, stopping after
-    200 without improvement (full); steps of at most 5 % of each variable's range (the default
-    50 % lets the swarm, started from the scaled straight line, scatter into infeasible paths:
-    measured on the time problem, 13 % above IPOPT at 200 iterations with 50 %, 3.2 % at 400
-    with 5 %)."""
+# The minimum-force problems' swarm (see swarm_options): L1 exact penalty weight (N per unit
+# of summed violation) and the C-perturbation of the personal bests
+MIN_FORCE_SWARM = {
+    "constraints": "penalty",
+    "penalty": 1e3,
+    "perturbation": 1.0,
+    "velocity_clamp": 0.1,
+}
+
+
+def swarm_options(quick: bool, name: str | None = None) -> dict[str, Any]:
+    """The swarm in the reproduction for problem ``name``: the paper's plain global-best swarm
+    (``variant="paper"``) started from :func:`scaled_straight_line`, 40 particles.
+
+    Time, energy and mixed problems: 400 iterations (quick), or 60 particles, up to 1000
+    iterations, stopping after 200 without improvement (full); steps of at most 5 % of each
+    variable's range (the default 50 % lets the swarm scatter into infeasible paths: measured
+    on the time problem, 13 % above IPOPT at 200 iterations with 50 %, 3.2 % at 400 with 5 %);
+    Deb's feasibility rules.
+
+    Minimum force (``stewart/min_force``): its travel time (0.8 s) lies 5 % above the time
+    optimum (0.76 s), so its feasible set is a thin sliver bounded by the leg-speed limits,
+    which are active at the optimum (8 and 16 leg-samples at IPOPT's prescribed and varied
+    optima); the straight line is far outside it at 0.8 s (peak 341 N, summed violation 718).
+    Under the feasibility rules the swarm spent 100-140 of its 400 iterations getting feasible
+    and then crept along the boundary, every step across it rejected (14 % and 11 % above
+    IPOPT; the straight segment from its point to IPOPT's is feasible all the way, with the
+    peak force falling linearly: no other basin in between). So its swarm ranks the L1 exact
+    penalty ``peak + 1000 N x summed violation`` (continuous across the boundary; the result is
+    the best feasible point evaluated), with the C-perturbation of the personal bests (moves
+    along differences of two others, which follow the boundary's oblique valleys) and steps
+    of up to 10 %, for 24000 evaluations (quick; 40000 full), the swarm's budget (each
+    iteration costs 80 evaluations with the perturbation). The swarm never sees an epigraph
+    variable: it evaluates the exact maximum over the samples.
+    """
+    if name == "stewart/min_force":
+        budget = {"max_iter": 600, "max_evals": 24000} if quick else {"max_iter": 1000}
+        if not quick:
+            budget["max_evals"] = 40000
+        return {"variant": "paper", **budget, **MIN_FORCE_SWARM}
     if quick:
         return {"variant": "paper", "max_iter": 400, "velocity_clamp": 0.05}
     return {
@@ -197,6 +230,14 @@ def _solve_case_by_name(name, options, seed, pso_options, ipopt_options):
     return _solve_case(problem, name, options, seed, pso_options, ipopt_options)
 
 
+def swarm_budget(pso_options: dict[str, Any]) -> int:
+    """Evaluations the swarm may spend: ``max_evals``, else ``swarm_size x max_iter``."""
+    swarm = {**ParticleSwarm.OPTIONS, **pso_options}
+    if swarm["max_evals"] is not None:
+        return int(swarm["max_evals"])
+    return int(swarm["swarm_size"]) * int(swarm["max_iter"])
+
+
 def _peer_by_name(name, options, solver, seed, evaluations):
     """One global peer on ``name`` in a worker process (its Result, or why it cannot run)."""
     problem = wp.build(name, **(options or {}))
@@ -209,27 +250,33 @@ def plan_cases(
     pso_options: dict[str, Any] | None = None,
     workers: int | None = None,
     peers: dict[str, tuple[str, ...]] | None = None,
+    quick: bool = True,
 ) -> list[PlannedCase]:
     """:func:`plan_case` for every ``(label, name, options)``, in worker processes.
 
     IPOPT is not thread-safe, and each case's solver build (an SX Hessian) holds its memory
     until the process ends, so cases run in ``workers`` processes (``$WELLPOSED_WORKERS``, else
     up to 2) with a fresh process per case; the same seeds give the same results as in-process.
-    ``peers`` maps a case's label to global back-ends (``"de"``, ``"cmaes"``, ...) solved on the
-    same problem with the swarm's budget (``swarm_size x max_iter`` evaluations), in the same pool.
+    The swarm gets ``pso_options`` on every case, or when they are None each problem's own
+    :func:`swarm_options` (``quick`` or full). ``peers`` maps a case's label to global back-ends
+    (``"de"``, ``"cmaes"``, ...) solved on the same problem with the swarm's budget
+    (:func:`swarm_budget`), in the same pool.
     """
     workers = workers or reproduction_workers()
     peers = peers or {}
-    pso = dict(pso_options or {})
-    swarm = {**ParticleSwarm.OPTIONS, **pso}
-    budget = int(swarm["swarm_size"]) * int(swarm["max_iter"])
+    pso = {
+        label: dict(pso_options) if pso_options is not None else swarm_options(quick, name)
+        for label, name, _ in cases
+    }
     with ProcessPoolExecutor(max_workers=max(1, workers), max_tasks_per_child=1) as pool:
         futures = [
-            pool.submit(_solve_case_by_name, name, dict(options), seed, pso, None)
-            for _, name, options in cases
+            pool.submit(_solve_case_by_name, name, dict(options), seed, pso[label], None)
+            for label, name, options in cases
         ]
         peer_futures = {
-            (label, solver): pool.submit(_peer_by_name, name, dict(options), solver, seed, budget)
+            (label, solver): pool.submit(
+                _peer_by_name, name, dict(options), solver, seed, swarm_budget(pso[label])
+            )
             for label, name, options in cases
             for solver in peers.get(label, ())
         }

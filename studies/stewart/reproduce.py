@@ -68,7 +68,7 @@ POSITION_ERROR_LIMIT = 1e-3  # m
 def _cases(quick: bool):
     # the field's other global optimisers beside the swarm on the paper's headline problem
     peers = {"time optimum": GLOBAL_PEERS}
-    return plan_cases(CASES, seed=0, pso_options=swarm_options(quick), peers=peers)
+    return plan_cases(CASES, seed=0, peers=peers, quick=quick)
 
 
 def reproduce(quick: bool = True, out: Path = Path("out/stewart")) -> Report:
@@ -82,6 +82,11 @@ def reproduce(quick: bool = True, out: Path = Path("out/stewart")) -> Report:
     # ------------------------------------------------------------------ PSO against IPOPT
     for case in cases:
         unit = "N" if "force" in case.label else ("s" if "time" in case.label else "J")
+        swarm = swarm_options(quick, case.problem.name)
+        which = {
+            "PSO": f"; swarm: {', '.join(f'{k}={v}' for k, v in swarm.items())}",
+            "IPOPT from PSO": "",
+        }
         for stage, result in (("PSO", case.swarm), ("IPOPT from PSO", case.polished)):
             report.row(
                 "PSO vs IPOPT",
@@ -90,7 +95,7 @@ def reproduce(quick: bool = True, out: Path = Path("out/stewart")) -> Report:
                 round(result.objective, 6),
                 unit,
                 f"{result.status.value}, {result.wall_time:.2f} s, "
-                f"{result.evaluations} evaluations",
+                f"{result.evaluations} evaluations{which[stage]}",
             )
     lines = [
         f"{c.label}: PSO {c.swarm.objective:.5g} -> IPOPT {c.polished.objective:.5g}; fine "
