@@ -36,9 +36,12 @@ QUASI_NEWTON = {"mu_strategy": "adaptive", "hessian_approximation": "limited-mem
 
 
 # IPOPT gets the matrix (MX) declaration: the model's one-sample Function mapped over the
-# samples, whose derivatives are built per sample (measured on the five CASES, one core under
-# load ~7: IPOPT's build 0.4-2.2 s against 4.5-60 s on the scalar graphs, the same optima to
-# 1e-10). The swarm keeps the scalar (SX) one, which it evaluates 1.8x faster.
+# samples, whose derivatives are built per sample. Measured on the five CASES from the
+# declared start, one process on a 2-core machine under load 7-9 (MX / SX): the same optima to
+# 1e-10 and the same iterations; builds 0.8-2.3 s / 4.5-60 s, but each MX iteration costs more
+# (its Hessian's sweeps through the matrix graph), so build and solve together 5.0 / 6.2,
+# 20 / 76, 21 / 30, 47 / 64 and 45 / 30 s (minimum force prescribed and varied, time, energy,
+# mixed). The swarm keeps the scalar (SX) one, which it evaluates 1.8x faster.
 IPOPT_SYMBOLICS = "mx"
 
 
