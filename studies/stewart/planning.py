@@ -112,7 +112,12 @@ def swarm_options(quick: bool, name: str | None = None) -> dict[str, Any]:
     along differences of two others, which follow the boundary's oblique valleys) and steps
     of up to 10 %, for 24000 evaluations (quick; 40000 full), the swarm's budget (each
     iteration costs 80 evaluations with the perturbation). The swarm never sees an epigraph
-    variable: it evaluates the exact maximum over the samples.
+    variable: it evaluates the exact maximum over the samples. Measured (quick, seeds 0 / 1):
+    prescribed +2.27 % / +0.53 %, varied +5.37 % / +12.4 % above IPOPT, the varied one still
+    short of 5 % and seed-dependent (32000 evaluations: +5.03 % at seed 0; tried and worse on
+    the varied problem: penalty 300 (+4.78 % / +15.8 %, and no feasible point at all on the
+    prescribed one), the inertia rule (+6.1 % / +5.4 %), steps of 20 % (+18.6 % / +13.9 %),
+    60 particles (+15.1 %), the epsilon variant (its repair diverges from this start)).
     """
     if name == "stewart/min_force":
         budget = {"max_iter": 600, "max_evals": 24000} if quick else {"max_iter": 1000}
