@@ -35,6 +35,21 @@ EXACT_HESSIAN = {"mu_strategy": "adaptive"}
 QUASI_NEWTON = {"mu_strategy": "adaptive", "hessian_approximation": "limited-memory"}
 
 
+# IPOPT gets the matrix (MX) declaration: the model's one-sample Function mapped over the
+# samples, whose derivatives are built per sample. Measured on the five CASES from the
+# declared start, one process on a 2-core machine under load 7-9 (MX / SX): the same optima to
+# 1e-10 and the same iterations; builds 0.8-2.3 s / 4.5-60 s, but each MX iteration costs more
+# (its Hessian's sweeps through the matrix graph), so build and solve together 5.0 / 6.2,
+# 20 / 76, 21 / 30, 47 / 64 and 45 / 30 s (minimum force prescribed and varied, time, energy,
+# mixed). The swarm keeps the scalar (SX) one, which it evaluates 1.8x faster.
+IPOPT_SYMBOLICS = "mx"
+
+
+def ipopt_build(name: str, **options: Any) -> wp.Problem:
+    """``name`` built for IPOPT (:data:`IPOPT_SYMBOLICS`)."""
+    return wp.build(name, symbolics=IPOPT_SYMBOLICS, **options)
+
+
 def ipopt_options_for(name: str) -> dict[str, Any]:
     """The IPOPT options the Stewart experiments use: the exact Hessian except for the time
     problem, where L-BFGS converges as well and skips the Hessian's build. Measured: from the
@@ -64,13 +79,51 @@ CASES = (
 )
 
 
-def swarm_options(quick: bool) -> dict[str, Any]:
-    """The swarm in the reproduction: the paper's plain swarm (``variant="paper"``), 40
-    particles, 400 iterations (quick), or 60 particles, up to 1000 iterations, stopping after
-    200 without improvement (full); steps of at most 5 % of each variable's range (the default
-    50 % lets the swarm, started from the scaled straight line, scatter into infeasible paths:
-    measured on the time problem, 13 % above IPOPT at 200 iterations with 50 %, 3.2 % at 400
-    with 5 %)."""
+# The minimum-force problems' swarm (see swarm_options): L1 exact penalty weight (N per unit
+# of summed violation) and the C-perturbation of the personal bests
+MIN_FORCE_SWARM = {
+    "constraints": "penalty",
+    "penalty": 1e3,
+    "perturbation": 1.0,
+    "velocity_clamp": 0.1,
+}
+
+
+def swarm_options(quick: bool, name: str | None = None) -> dict[str, Any]:
+    """The swarm in the reproduction for problem ``name``: the paper's plain global-best swarm
+    (``variant="paper"``) started from :func:`scaled_straight_line`, 40 particles.
+
+    Time, energy and mixed problems: 400 iterations (quick), or 60 particles, up to 1000
+    iterations, stopping after 200 without improvement (full); steps of at most 5 % of each
+    variable's range (the default 50 % lets the swarm scatter into infeasible paths: measured
+    on the time problem, 13 % above IPOPT at 200 iterations with 50 %, 3.2 % at 400 with 5 %);
+    Deb's feasibility rules.
+
+    Minimum force (``stewart/min_force``): its travel time (0.8 s) lies 5 % above the time
+    optimum (0.76 s), so its feasible set is a thin sliver bounded by the leg-speed limits,
+    which are active at the optimum (8 and 16 leg-samples at IPOPT's prescribed and varied
+    optima); the straight line is far outside it at 0.8 s (peak 341 N, summed violation 718).
+    Under the feasibility rules the swarm spent 100-140 of its 400 iterations getting feasible
+    and then crept along the boundary, every step across it rejected (14 % and 11 % above
+    IPOPT; the straight segment from its point to IPOPT's is feasible all the way, with the
+    peak force falling linearly: no other basin in between). So its swarm ranks the L1 exact
+    penalty ``peak + 1000 N x summed violation`` (continuous across the boundary; the result is
+    the best feasible point evaluated), with the C-perturbation of the personal bests (moves
+    along differences of two others, which follow the boundary's oblique valleys) and steps
+    of up to 10 %, for 24000 evaluations (quick; 40000 full), the swarm's budget (each
+    iteration costs 80 evaluations with the perturbation). The swarm never sees an epigraph
+    variable: it evaluates the exact maximum over the samples. Measured (quick, seeds 0 / 1):
+    prescribed +2.27 % / +0.53 %, varied +5.37 % / +12.4 % above IPOPT, the varied one still
+    short of 5 % and seed-dependent (32000 evaluations: +5.03 % at seed 0; tried and worse on
+    the varied problem: penalty 300 (+4.78 % / +15.8 %, and no feasible point at all on the
+    prescribed one), the inertia rule (+6.1 % / +5.4 %), steps of 20 % (+18.6 % / +13.9 %),
+    60 particles (+15.1 %), the epsilon variant (its repair diverges from this start)).
+    """
+    if name == "stewart/min_force":
+        budget = {"max_iter": 600, "max_evals": 24000} if quick else {"max_iter": 1000}
+        if not quick:
+            budget["max_evals"] = 40000
+        return {"variant": "paper", **budget, **MIN_FORCE_SWARM}
     if quick:
         return {"variant": "paper", "max_iter": 400, "velocity_clamp": 0.05}
     return {
@@ -159,16 +212,17 @@ def plan_case(
     polish by IPOPT, check both finely."""
     problem = wp.build(name, **(options or {}))
     return PlannedCase(
-        label, problem, *_solve_case(problem, name, seed, pso_options, ipopt_options)
+        label, problem, *_solve_case(problem, name, options, seed, pso_options, ipopt_options)
     )
 
 
-def _solve_case(problem, name, seed, pso_options, ipopt_options):
-    """The swarm's and IPOPT's results on ``problem`` and their fine re-sampling checks."""
+def _solve_case(problem, name, options, seed, pso_options, ipopt_options):
+    """The swarm's results on ``problem``, IPOPT's from the swarm's point on the same problem
+    built for it (:func:`ipopt_build`), and both fine re-sampling checks."""
     start = scaled_straight_line(problem)
     swarm = wp.solve(problem, "pso", seed=seed, init=start, **(pso_options or {}))
     ipopt = ipopt_options_for(name) if ipopt_options is None else ipopt_options
-    polished = wp.solve(problem, "ipopt", init=swarm, **ipopt)
+    polished = wp.solve(ipopt_build(name, **(options or {})), "ipopt", init=swarm.x, **ipopt)
     layout = layout_of(problem)
     return (
         swarm,
@@ -180,7 +234,16 @@ def _solve_case(problem, name, seed, pso_options, ipopt_options):
 
 def _solve_case_by_name(name, options, seed, pso_options, ipopt_options):
     """:func:`_solve_case` in a worker process: only the (picklable) results come back."""
-    return _solve_case(wp.build(name, **(options or {})), name, seed, pso_options, ipopt_options)
+    problem = wp.build(name, **(options or {}))
+    return _solve_case(problem, name, options, seed, pso_options, ipopt_options)
+
+
+def swarm_budget(pso_options: dict[str, Any]) -> int:
+    """Evaluations the swarm may spend: ``max_evals``, else ``swarm_size x max_iter``."""
+    swarm = {**ParticleSwarm.OPTIONS, **pso_options}
+    if swarm["max_evals"] is not None:
+        return int(swarm["max_evals"])
+    return int(swarm["swarm_size"]) * int(swarm["max_iter"])
 
 
 def _peer_by_name(name, options, solver, seed, evaluations):
@@ -195,27 +258,33 @@ def plan_cases(
     pso_options: dict[str, Any] | None = None,
     workers: int | None = None,
     peers: dict[str, tuple[str, ...]] | None = None,
+    quick: bool = True,
 ) -> list[PlannedCase]:
     """:func:`plan_case` for every ``(label, name, options)``, in worker processes.
 
     IPOPT is not thread-safe, and each case's solver build (an SX Hessian) holds its memory
     until the process ends, so cases run in ``workers`` processes (``$WELLPOSED_WORKERS``, else
     up to 2) with a fresh process per case; the same seeds give the same results as in-process.
-    ``peers`` maps a case's label to global back-ends (``"de"``, ``"cmaes"``, ...) solved on the
-    same problem with the swarm's budget (``swarm_size x max_iter`` evaluations), in the same pool.
+    The swarm gets ``pso_options`` on every case, or when they are None each problem's own
+    :func:`swarm_options` (``quick`` or full). ``peers`` maps a case's label to global back-ends
+    (``"de"``, ``"cmaes"``, ...) solved on the same problem with the swarm's budget
+    (:func:`swarm_budget`), in the same pool.
     """
     workers = workers or reproduction_workers()
     peers = peers or {}
-    pso = dict(pso_options or {})
-    swarm = {**ParticleSwarm.OPTIONS, **pso}
-    budget = int(swarm["swarm_size"]) * int(swarm["max_iter"])
+    pso = {
+        label: dict(pso_options) if pso_options is not None else swarm_options(quick, name)
+        for label, name, _ in cases
+    }
     with ProcessPoolExecutor(max_workers=max(1, workers), max_tasks_per_child=1) as pool:
         futures = [
-            pool.submit(_solve_case_by_name, name, dict(options), seed, pso, None)
-            for _, name, options in cases
+            pool.submit(_solve_case_by_name, name, dict(options), seed, pso[label], None)
+            for label, name, options in cases
         ]
         peer_futures = {
-            (label, solver): pool.submit(_peer_by_name, name, dict(options), solver, seed, budget)
+            (label, solver): pool.submit(
+                _peer_by_name, name, dict(options), solver, seed, swarm_budget(pso[label])
+            )
             for label, name, options in cases
             for solver in peers.get(label, ())
         }
@@ -268,7 +337,7 @@ def gap_study(
     options = {k: v for k, v in (options or {}).items() if k not in ("control_points", "samples")}
     certificates = []
     for count in counts:
-        problem = wp.build(
+        problem = ipopt_build(
             "stewart/time", control_points=count, samples=4 * (count + 3) + 1, **options
         )
         result = wp.solve(problem, "ipopt", **ipopt)
@@ -358,7 +427,9 @@ def mu_sweep(
     mu, every other mu's solution is evaluated at this mu (it is feasible for all of them: only
     the objective depends on mu) and, where one scores better than this mu's own, IPOPT is
     started from it, for up to ``rounds`` passes; ``Sweep.repolished`` counts those runs.
-    ``options`` are factory options of ``stewart/mixed`` (``problem`` must match them).
+    ``options`` are factory options of ``stewart/mixed`` (``problem`` must match them). The
+    sweep keeps the scalar (SX) declaration: on the matrix one IPOPT stopped the small task's
+    mu = 1 in an error in the step computation (at the same objective to 3e-11).
     """
     from wellposed.studies.storage import StudyDatabase
     from wellposed.studies.study import Study
@@ -498,8 +569,8 @@ def singularity_side(label: str, name: str, options: dict[str, Any]) -> Singular
     """``name`` with the default singularity constraint and without it, IPOPT from the
     declared start for both (no choice of start favours either)."""
     ipopt = ipopt_options_for(name)
-    constrained_problem = wp.build(name, **options)
-    free_problem = wp.build(name, singularity_ratio=None, **options)
+    constrained_problem = ipopt_build(name, **options)
+    free_problem = ipopt_build(name, singularity_ratio=None, **options)
     constrained = wp.solve(constrained_problem, "ipopt", **ipopt)
     free = wp.solve(free_problem, "ipopt", **ipopt)
     layout = layout_of(constrained_problem)
@@ -563,8 +634,8 @@ def smooth_delivery(
 ) -> SmoothDelivery:
     """The time problem with every leg's jerk limited, by IPOPT from ``init`` (the
     jerk-free optimum), certified by toppra."""
-    problem = wp.build("stewart/time", jerk_limit=jerk_limit, **options)
-    result = wp.solve(problem, "ipopt", init=init, **ipopt_options_for("stewart/time"))
+    problem = ipopt_build("stewart/time", jerk_limit=jerk_limit, **options)
+    result = wp.solve(problem, "ipopt", init=init.x, **ipopt_options_for("stewart/time"))
     layout = layout_of(problem)
     motion = layout.motion(result.x)
     profile = motion_profile(layout.model, motion, SMOOTH_SAMPLES)

@@ -41,6 +41,7 @@ from wellposed.studies.stewart.planning import (
     bound_multiplier,
     certify,
     gap_study,
+    ipopt_build,
     ipopt_options_for,
     monotone,
     mu_sweep,
@@ -67,7 +68,7 @@ POSITION_ERROR_LIMIT = 1e-3  # m
 def _cases(quick: bool):
     # the field's other global optimisers beside the swarm on the paper's headline problem
     peers = {"time optimum": GLOBAL_PEERS}
-    return plan_cases(CASES, seed=0, pso_options=swarm_options(quick), peers=peers)
+    return plan_cases(CASES, seed=0, peers=peers, quick=quick)
 
 
 def reproduce(quick: bool = True, out: Path = Path("out/stewart")) -> Report:
@@ -81,6 +82,11 @@ def reproduce(quick: bool = True, out: Path = Path("out/stewart")) -> Report:
     # ------------------------------------------------------------------ PSO against IPOPT
     for case in cases:
         unit = "N" if "force" in case.label else ("s" if "time" in case.label else "J")
+        swarm = swarm_options(quick, case.problem.name)
+        which = {
+            "PSO": f"; swarm: {', '.join(f'{k}={v}' for k, v in swarm.items())}",
+            "IPOPT from PSO": "",
+        }
         for stage, result in (("PSO", case.swarm), ("IPOPT from PSO", case.polished)):
             report.row(
                 "PSO vs IPOPT",
@@ -89,7 +95,7 @@ def reproduce(quick: bool = True, out: Path = Path("out/stewart")) -> Report:
                 round(result.objective, 6),
                 unit,
                 f"{result.status.value}, {result.wall_time:.2f} s, "
-                f"{result.evaluations} evaluations",
+                f"{result.evaluations} evaluations{which[stage]}",
             )
     lines = [
         f"{c.label}: PSO {c.swarm.objective:.5g} -> IPOPT {c.polished.objective:.5g}; fine "
@@ -321,8 +327,8 @@ def reproduce(quick: bool = True, out: Path = Path("out/stewart")) -> Report:
             "nothing charges for holding the load",
         ),
     ):
-        variant = wp.build("stewart/energy", **VARIED, **options)
-        solved = wp.solve(variant, "ipopt", init=energy_case.polished, **ipopt)
+        variant = ipopt_build("stewart/energy", **VARIED, **options)
+        solved = wp.solve(variant, "ipopt", init=energy_case.polished.x, **ipopt)
         tf_variant = float(solved.x["travel_time"])
         at_bound = " (at the upper bound)" if tf_variant > high - 1e-3 else ""
         report.row(
