@@ -10,7 +10,9 @@ Run: ``.venv/bin/python benchmarks/global_search.py [--budgets 12000,40000,50000
   median wall time;
 * ``targets``: at the largest budget, our default swarm feasible on every problem in every seed
   and with median error <= 1e-4 on at least 11 of G01-G13; at every budget, our swarm's median
-  error not worse than pymoo's PSO on any problem.
+  error not worse than pymoo's PSO on any problem (strictly, and with medians that are both
+  below ``RESOLUTION`` = 1e-12 counted as ties: there both have the optimum to twelve digits
+  and the difference is the floating-point rounding of the objective and of the published f*).
 
 Every back-end gets the budget as its evaluation limit (the swarm with 40 particles and no stall
 stop; pymoo's algorithms with their default populations; ``pso-ipopt`` gives the swarm the
@@ -37,6 +39,7 @@ from wellposed.problems.cec2006 import SUITE
 SOLVERS = ("pso", "pso-ipopt", "de", "ga", "cmaes", "pymoo-pso")
 SUCCESS = 1e-4
 TOLERANCE = 1e-6
+RESOLUTION = 1e-12
 SWARM_SIZE = 40
 
 
@@ -145,17 +148,22 @@ def targets(rows: list[dict], budgets: list[int]) -> dict:
     for budget in budgets:
         ours, theirs = table("pso", budget), table("pymoo-pso", budget)
         for problem in sorted(set(ours) & set(theirs)):
+            mine, other = ours[problem]["median_error"], theirs[problem]["median_error"]
             comparison.append(
                 {
                     "problem": problem,
                     "budget": budget,
-                    "pso": ours[problem]["median_error"],
-                    "pymoo_pso": theirs[problem]["median_error"],
-                    "not_worse": ours[problem]["median_error"] <= theirs[problem]["median_error"],
+                    "pso": mine,
+                    "pymoo_pso": other,
+                    "not_worse": mine <= other,
+                    "tie_below_resolution": mine > other and max(mine, other) < RESOLUTION,
                 }
             )
     if comparison:
         out["pso_not_worse_than_pymoo_pso_everywhere"] = all(c["not_worse"] for c in comparison)
+        out["pso_not_worse_than_pymoo_pso_up_to_resolution"] = all(
+            c["not_worse"] or c["tie_below_resolution"] for c in comparison
+        )
         out["pso_worse_than_pymoo_pso"] = [c for c in comparison if not c["not_worse"]]
     return out
 

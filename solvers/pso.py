@@ -11,13 +11,24 @@ Velocity rules:
 Variants (option ``variant``):
 
 * ``epsilon`` (default): the constrained swarm. Every comparison (personal bests, the
-  neighbourhood's guide) is Takahama & Sakai's epsilon-level comparison on the summed
-  violation, with the level starting at the violation of the 20 % quantile of the first swarm
-  and falling as ``(1 - t / T_c)^cp`` to the tolerance at ``T_c`` (a share of the budget); a
-  ring topology; infeasible particles repaired by a few Gauss-Newton steps onto their violated
-  constraints (Takahama & Sakai's gradient-based mutation; the Jacobian by forward differences
-  through the batched evaluation, every evaluation counted); and restarts of all but the best
-  particle when the swarm has stagnated.
+  guide) is Takahama & Sakai's epsilon-level comparison on the summed violation, each
+  constraint divided by its largest violation in the first swarm (so that a badly scaled
+  constraint does not hide the others: G10's bilinear rows are 1e5 times its linear ones).
+  The level starts at the violation of the 20 % quantile of the first swarm and falls as
+  ``(1 - t / T_c)^cp`` to 0 at ``T_c`` = 20 % of the budget (Takahama & Sakai's ``T_c = 0.2
+  T_max``, ``cp = 5``); from there on the search is strictly feasible (a point inside the
+  tolerance of an active inequality would undercut the optimum), except where a row is thin
+  (an equality, or a band narrower than a thousandth of the row's spread over the first swarm,
+  as the CEC suite's relaxed equalities): there it is feasible to the tolerance. Infeasible
+  particles are repaired, with chance 0.01 (Takahama & Sakai's ``P_g``), by a few Gauss-Newton
+  steps onto their violated constraints (their gradient-based mutation; the Jacobian by
+  forward differences through the batched evaluation, every evaluation counted; variables on a
+  bound the step would leave stay there). The personal bests are perturbed by differences of
+  two others (Munoz Zavala et al.'s C-perturbation) with chance 0.2 per iteration: they perturb
+  every iteration, which at a swarm's evaluations each doubles an iteration's cost and, at 12k
+  evaluations, left the swarm half its iterations. All but the best particle restart once the
+  swarm has stagnated and collapsed; and the final point, where it lies inside the tolerance
+  but not on its constraints, is projected onto them by the same Gauss-Newton steps.
 * ``paper`` (= ``constriction``): the plain global-best swarm the paper reproductions use:
   constriction velocities, Deb's feasibility rules (feasible beats infeasible; among feasible,
   lower objective; among infeasible, smaller summed violation), an epsilon level only for
@@ -45,10 +56,11 @@ VARIANTS = ("epsilon", "paper", "constriction", "inertia")
 BY_VARIANT: dict[str, tuple[Any, Any]] = {
     "topology": ("global", "global"),
     "epsilon_power": (5.0, 2.0),
-    "epsilon_until": (0.5, 0.6),
-    "repair_rate": (0.05, 0.0),
+    "epsilon_until": (0.2, 0.6),
+    "repair_rate": (0.01, 0.0),
     "restart_stall": (60, None),
-    "perturbation": (1.0, 0.0),
+    "perturbation": (0.2, 0.0),
+    "violation_scale": ("initial", "none"),
 }
 
 
@@ -73,6 +85,29 @@ def _ring_best(ring: np.ndarray, f: np.ndarray, v: np.ndarray, eps: float) -> np
     by_violation = np.argmin(v_n, axis=1)
     choice = np.where(feasible.any(axis=1), by_objective, by_violation)
     return ring[np.arange(ring.shape[0]), choice]
+
+
+def _replace(mask: np.ndarray, targets: tuple, sources: tuple) -> None:
+    """Rows ``mask`` of every array in ``targets`` from the matching array in ``sources``."""
+    for target, source in zip(targets, sources, strict=True):
+        target[mask] = source[mask]
+
+
+def violation_scales(cv: np.ndarray) -> np.ndarray:
+    """Per constraint, its largest finite violation over the rows of ``cv`` (1 where none):
+    the scales that make badly scaled constraints count alike in the summed violation."""
+    finite = np.where(np.isfinite(cv), cv, 0.0)
+    largest = finite.max(axis=0) if finite.size else np.zeros(cv.shape[1])
+    return np.where(largest > 0, largest, 1.0)
+
+
+def thin_rows(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> np.ndarray:
+    """Which constraint rows are equalities or bands narrower than a thousandth of the spread
+    of their values over the points ``g`` (rows of constraint values)."""
+    with np.errstate(invalid="ignore"):
+        spread = np.ptp(np.where(np.isfinite(g), g, np.nan), axis=0) if g.size else 0.0
+        spread = np.where(np.isfinite(spread), spread, 0.0)
+        return (lbg == ubg) | (ubg - lbg <= 1e-3 * spread)
 
 
 def limit_residuals(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> np.ndarray:
@@ -111,8 +146,15 @@ def gradient_repair(compiled, X: np.ndarray, steps: int, tol: float) -> tuple[np
             if not violated.any() or not np.all(np.isfinite(J[row][violated])):
                 active[point] = False
                 continue
-            step = np.linalg.lstsq(J[row][violated], -r[row][violated], rcond=None)[0]
-            X[point] = np.clip(X[point] + step, lower, upper)
+            A, b = J[row][violated], -r[row][violated]
+            step = np.linalg.lstsq(A, b, rcond=None)[0]
+            # variables on a bound that the step pushes out stay there; the others take it up
+            x = X[point]
+            out = ((x <= lower) & (step < 0)) | ((x >= upper) & (step > 0))
+            if out.any() and not out.all():
+                step = np.zeros(n)
+                step[~out] = np.linalg.lstsq(A[:, ~out], b, rcond=None)[0]
+            X[point] = np.clip(x + step, lower, upper)
     return X, evaluations
 
 
@@ -149,7 +191,7 @@ class ParticleSwarm(Backend):
         "inertia": (0.9, 0.4),  # start and end weight of the inertia variant
         "cognitive": None,  # c1; default 2.05 (constriction) or 1.49445 (inertia)
         "social": None,  # c2; same defaults
-        "topology": None,  # "global" or "ring" (two neighbours); None: ring for epsilon
+        "topology": None,  # "global" or "ring" (two neighbours); None: global
         "velocity_clamp": 0.5,  # |v| <= clamp * (upper - lower)
         "constraints": "feasibility",  # or "penalty" (plain variants)
         "penalty": 1e6,  # weight of the summed violation in penalty mode
@@ -164,8 +206,12 @@ class ParticleSwarm(Backend):
         "restart_stall": None,
         "restart_spread": 1e-4,
         # chance per iteration of perturbing the personal bests by differences of two others
-        # (Munoz Zavala et al.'s C-perturbation: p + U(0, 1) (p_r1 - p_r2), kept where better)
+        # (Munoz Zavala et al.'s C-perturbation: p + U(0, 1) (p_r1 - p_r2), kept where better;
+        # each costs a swarm's evaluations)
         "perturbation": None,
+        # the summed violation's per-constraint scale: "initial" (each constraint divided by its
+        # largest violation in the first swarm) or "none"; None: initial for epsilon
+        "violation_scale": None,
         "feasibility_tol": None,  # the search's feasibility level; None: solve()'s tolerance
         "include_init": True,  # the starting point is particle 0
         # how many distinct good personal bests to report in stats["candidates"] (pso-ipopt
@@ -209,6 +255,11 @@ class ParticleSwarm(Backend):
                 "pso option constraints='penalty' needs a plain variant ('paper', 'inertia'); "
                 "the epsilon variant compares violations"
             )
+        if options["violation_scale"] not in ("initial", "none"):
+            raise DeclarationError(
+                "pso option 'violation_scale' must be 'initial' or 'none', "
+                f"got {options['violation_scale']!r}"
+            )
         if int(options["swarm_size"]) < 2:
             raise DeclarationError("pso option 'swarm_size' must be at least 2")
 
@@ -243,27 +294,53 @@ class ParticleSwarm(Backend):
         )
         vmax = float(options["velocity_clamp"]) * width
         penalty_mode = options["constraints"] == "penalty"
+        scaled = options["violation_scale"] == "initial"
         repair_rate = float(options["repair_rate"]) if compiled.ng else 0.0
         restart_stall = options["restart_stall"]
         perturbation = float(options["perturbation"])
         per_iteration = 2 * n if perturbation > 0 else n
         box = np.where(width > 0, width, 1.0)
 
-        def evaluate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # The epsilon variant's level ends at 0 (Takahama & Sakai), and its violation measure
+        # is 0 within `within` of the constraints: 0 where no row is thin (inequalities have an
+        # interior, and a point inside the tolerance would undercut the optimum), the tolerance
+        # where one is (an equality, or a band narrower than a thousandth of the row's spread
+        # over the first swarm: exact feasibility there stalls the search). The plain variants
+        # end the level at the tolerance.
+        floor = 0.0 if epsilon_variant else tol
+        within = tol
+        weights: list[np.ndarray] = []  # per-constraint scales, from the first swarm
+
+        def evaluate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            """Objective, the search's violation measure and the summed violation."""
             evaluation = compiled.evaluate(X)
-            f, v = evaluation.objective, evaluation.violation_sum
-            v = np.where(np.isnan(v), np.inf, v)
+            f, raw = evaluation.objective, evaluation.violation_sum
+            raw = np.where(np.isnan(raw), np.inf, raw)
             if penalty_mode:
-                return f + float(options["penalty"]) * v, np.zeros_like(v)
-            return f, v
+                return f + float(options["penalty"]) * raw, np.zeros_like(raw), raw
+            if not epsilon_variant:
+                return f, raw, raw
+            nonlocal within
+            if not weights:  # the first swarm
+                weights.append(1.0 / violation_scales(evaluation.constraint_violation))
+                if not thin_rows(evaluation.constraints, compiled.lbg, compiled.ubg).any():
+                    within = 0.0
+            v = raw
+            if scaled and compiled.ng:
+                cv = evaluation.constraint_violation
+                with np.errstate(invalid="ignore"):
+                    v = cv @ weights[0] + evaluation.bound_violation.sum(axis=1)
+                v = np.where(np.isnan(v), np.inf, v)
+            return f, np.where(raw <= within, 0.0, v), raw
 
         X = lower + rng.random((n, dim)) * width
         if options["include_init"]:
             X[0] = np.clip(x0, lower, upper)
         V = (rng.random((n, dim)) - 0.5) * width * 0.1
-        f, v = evaluate(X)
+        f, v, r = evaluate(X)
         evaluations = n
-        P, pf, pv = X.copy(), f.copy(), v.copy()
+        # personal bests: positions, objectives, search violations and summed violations
+        P, pf, pv, pr = X.copy(), f.copy(), v.copy(), r.copy()
         ring = (np.arange(n)[:, None] + np.array([-1, 0, 1])[None, :]) % n
 
         has_equalities = bool(np.any(compiled.lbg == compiled.ubg))
@@ -278,6 +355,11 @@ class ParticleSwarm(Backend):
         power = float(options["epsilon_power"])
         eps_end_iter = max(1, int(until * max_iter))
 
+        # the epsilon variant projects its final point onto the constraints it violates within
+        # the tolerance (such a point undercuts the optimum); room is kept for it
+        project = epsilon_variant and compiled.ng > 0
+        projection_cost = int(options["repair_steps"]) * (dim + 1) + 1 if project else 0
+
         def epsilon(iteration: int) -> float:
             if epsilon_variant:  # by the share of the budget spent, iterations or evaluations
                 spent = iteration / max_iter
@@ -286,9 +368,9 @@ class ParticleSwarm(Backend):
                 share = spent / until if until > 0 else 1.0
             else:
                 share = iteration / eps_end_iter
-            if eps0 <= tol or share >= 1.0:
-                return tol
-            return max(tol, eps0 * (1.0 - share) ** power)
+            if eps0 <= floor or share >= 1.0:
+                return floor
+            return max(floor, eps0 * (1.0 - share) ** power)
 
         history: dict[str, list[float]] = {"objective": [], "violation": [], "evaluations": []}
         stall, swarm_stall, restarts, repaired = 0, 0, 0, 0
@@ -315,15 +397,14 @@ class ParticleSwarm(Backend):
             X = np.clip(X, lower, upper)
             # damped random reflection: zeroing the velocity lets a swarm freeze in a corner
             V[clipped] *= -rng.random(int(clipped.sum()))
-            f, v = evaluate(X)
+            f, v, r = evaluate(X)
             evaluations += n
             if repair_rate > 0:
                 reserved = per_iteration - n  # the perturbation's evaluations still to come
                 evaluations, count = self._repair(
                     compiled,
                     X,
-                    f,
-                    v,
+                    (f, v, r),
                     evaluate,
                     rng,
                     options,
@@ -335,15 +416,15 @@ class ParticleSwarm(Backend):
                 )
                 repaired += count
             improved = _better(f, v, pf, pv, eps)
-            P[improved], pf[improved], pv[improved] = X[improved], f[improved], v[improved]
+            _replace(improved, (P, pf, pv, pr), (X, f, v, r))
             if perturbation > 0 and rng.random() < perturbation:
                 r1, r2 = rng.permutation(n), rng.permutation(n)
                 trial = P + rng.random((n, 1)) * (P[r1] - P[r2])
                 trial = np.clip(trial, lower, upper)
-                f_t, v_t = evaluate(trial)
+                f_t, v_t, r_t = evaluate(trial)
                 evaluations += n
                 better = _better(f_t, v_t, pf, pv, eps)
-                P[better], pf[better], pv[better] = trial[better], f_t[better], v_t[better]
+                _replace(better, (P, pf, pv, pr), (trial, f_t, v_t, r_t))
 
             g = _best_index(pf, pv, eps)
             gain = (best_f - pf[g]) if (pv[g] <= eps and best_v <= eps) else (best_v - pv[g])
@@ -355,13 +436,15 @@ class ParticleSwarm(Backend):
                 swarm_stall += 1
             best_f, best_v = pf[g], pv[g]
             history["objective"].append(float(best_f))
-            history["violation"].append(float(best_v))
+            history["violation"].append(float(pr[g]))
             history["evaluations"].append(evaluations)
             if options["target"] is not None and best_v <= tol and best_f <= options["target"]:
                 termination = "target"
                 break
             # an iteration costs n evaluations, 2 n with the perturbation (repairs fit the rest)
-            if max_evals is not None and evaluations + per_iteration > int(max_evals):
+            if max_evals is not None and evaluations + per_iteration + projection_cost > int(
+                max_evals
+            ):
                 termination = "max_evals"
                 break
             if stall >= int(options["stall_iter"]) and eps <= tol:
@@ -379,23 +462,33 @@ class ParticleSwarm(Backend):
                 fresh = np.flatnonzero(np.arange(n) != g)
                 X[fresh] = lower + rng.random((fresh.size, dim)) * width
                 V[fresh] = (rng.random((fresh.size, dim)) - 0.5) * width * 0.1
-                f_new, v_new = evaluate(X[fresh])
+                f_new, v_new, r_new = evaluate(X[fresh])
                 evaluations += fresh.size
-                P[fresh], pf[fresh], pv[fresh] = X[fresh], f_new, v_new
+                P[fresh], pf[fresh], pv[fresh], pr[fresh] = X[fresh], f_new, v_new, r_new
                 swarm_stall, restarts = 0, restarts + 1
 
-        g = _best_index(pf, pv, tol)
+        # the best personal best within the level's floor (for the epsilon variant: within
+        # `within` of the constraints), else the best within the tolerance
+        g = _best_index(pf, pv, floor) if np.any(pv <= floor) else _best_index(pf, pr, tol)
+        projected = False
+        if project and 0 < pr[g] <= tol:
+            x, spent = gradient_repair(compiled, P[g][None, :], int(options["repair_steps"]), 0.0)
+            f_x, v_x, r_x = evaluate(x)
+            evaluations += spent + 1
+            if r_x[0] < pr[g]:
+                P[g], pf[g], pv[g], pr[g] = x[0], f_x[0], v_x[0], r_x[0]
+                projected = True
         # in penalty mode pv is all zeros: the true violation decides
-        violation = compiled.evaluate(P[g][None, :]).violation[0] if penalty_mode else pv[g]
+        violation = compiled.evaluate(P[g][None, :]).violation[0] if penalty_mode else pr[g]
         code = "feasible" if violation <= self.tolerance else "infeasible"  # as the Result judges
         stats = {"termination": termination, "chi": chi, "epsilon0": eps0}
         if epsilon_variant:
-            stats |= {"restarts": restarts, "repaired": repaired}
+            stats |= {"restarts": restarts, "repaired": repaired, "projected": projected}
         if int(options["candidates"]) > 0:
             stats["candidates"] = distinct_best(
                 P,
                 pf,
-                pv,
+                pr,
                 tol,
                 int(options["candidates"]),
                 float(options["candidate_distance"]),
@@ -412,9 +505,11 @@ class ParticleSwarm(Backend):
         )
 
     @staticmethod
-    def _repair(compiled, X, f, v, evaluate, rng, options, evaluations, reserved, eps, tol, rate):
-        """Gauss-Newton repair of a random share of the particles past the epsilon level."""
+    def _repair(compiled, X, values, evaluate, rng, options, evaluations, reserved, eps, tol, rate):
+        """Gauss-Newton repair of a random share of the particles past the epsilon level
+        (``values``: the particles' objectives, search violations and summed violations)."""
         n = X.shape[0]
+        v = values[1]
         chosen = np.flatnonzero((v > max(eps, tol)) & (rng.random(n) < rate))
         steps = int(options["repair_steps"])
         cost = steps * (compiled.nx + 1) + 1  # evaluations per repaired particle at most
@@ -424,6 +519,7 @@ class ParticleSwarm(Backend):
         if chosen.size == 0:
             return evaluations, 0
         repaired, spent = gradient_repair(compiled, X[chosen], steps, tol)
-        f_r, v_r = evaluate(repaired)
-        X[chosen], f[chosen], v[chosen] = repaired, f_r, v_r
+        X[chosen] = repaired
+        for current, new in zip(values, evaluate(repaired), strict=True):
+            current[chosen] = new
         return evaluations + spent + chosen.size, int(chosen.size)

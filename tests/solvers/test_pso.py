@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import wellposed as wp
-from wellposed.solvers.pso import distinct_best, gradient_repair
+from wellposed.solvers.pso import distinct_best, gradient_repair, thin_rows, violation_scales
 
 
 @pytest.mark.parametrize("variant", ["epsilon", "paper"])
@@ -61,8 +61,8 @@ def test_stopping_rules():
 
 @pytest.mark.parametrize("variant", ["paper", "epsilon"])
 def test_history_is_monotone_under_the_feasibility_rules(variant):
-    # the epsilon variant's level falls to the tolerance at half the budget; from there on
-    # its history follows the feasibility rules too
+    # the epsilon variant's level falls to 0 at a fifth of the budget; from there on its
+    # history follows the feasibility rules too
     result = wp.solve(wp.build("classic/g04"), "pso", seed=0, variant=variant)
     start = 0 if variant == "paper" else result.iterations // 2 + 1
     objective = np.array(result.history["objective"])[start:]
@@ -144,11 +144,50 @@ def test_candidates_are_ranked_by_the_feasibility_rules_and_distinct():
 
 def test_pso_ipopt_polishes_several_swarm_points_and_keeps_the_best():
     problem = wp.build("classic/g13")  # local optima at 1, 0.4388 and 0.053942
-    # a short swarm whose best point lies in a worse basin than its fourth (seed 6)
-    result = wp.solve(problem, "pso-ipopt", seed=6, polish=4, pso={"max_iter": 40})
+    # a short swarm whose best point lies in a worse basin than its third (seed 4)
+    result = wp.solve(problem, "pso-ipopt", seed=4, polish=4, pso={"max_iter": 40})
     polished = result.stats["polished"]
     assert len(polished) == 4 and all(p["success"] for p in polished)
     assert result.objective == pytest.approx(min(p["objective"] for p in polished), abs=1e-12)
     # polishing only the swarm's best point would have ended in a worse local optimum
     assert result.objective < polished[0]["objective"] - 0.1
     assert result.stats["polished_index"] > 0 and result.success
+
+
+def test_violations_are_scaled_by_the_first_swarm_and_thin_rows_found():
+    cv = np.array([[0.0, 2e5, 0.0], [1.0, 4e5, np.inf], [0.5, 0.0, 3.0]])
+    # each constraint's largest finite violation; 1 where the swarm never violates it
+    np.testing.assert_array_equal(violation_scales(cv), [1.0, 4e5, 3.0])
+    np.testing.assert_array_equal(violation_scales(np.zeros((2, 2))), [1.0, 1.0])
+    g = np.array([[0.0, 5.0, 1.0, 3.0], [10.0, 50.0, 2.0, 3.0]])
+    lbg = np.array([-1e-4, 0.0, 1.0, -np.inf])
+    ubg = np.array([1e-4, 92.0, 1.0, 0.0])
+    # a band of 2e-4 over a spread of 10 and an equality are thin; a wide range and a
+    # one-sided row are not
+    np.testing.assert_array_equal(thin_rows(g, lbg, ubg), [True, False, True, False])
+
+
+def test_scaled_violations_keep_g10_feasible():
+    # G10's bilinear rows are 1e5 times its linear ones: summed unscaled, the swarm settles
+    # where only a linear row is violated (by ~1) and cannot get out
+    problem = wp.build("classic/g10")
+    options = {"max_evals": 12000, "max_iter": 300, "stall_iter": 300}
+    for seed in (0, 2):
+        scaled = wp.solve(problem, "pso", seed=seed, **options)
+        unscaled = wp.solve(problem, "pso", seed=seed, violation_scale="none", **options)
+        assert scaled.feasible and not unscaled.feasible
+
+
+def test_epsilon_variant_returns_points_that_do_not_undercut_the_optimum():
+    # G24's inequalities have an interior: the level ends at 0, so the best point is strictly
+    # feasible, never one inside the tolerance below the optimum
+    problem = wp.build("classic/g24")
+    result = wp.solve(problem, "pso", seed=0, max_evals=12000, max_iter=300, tolerance=1e-6)
+    reference = problem.reference["objective"]
+    assert result.violation == 0.0 and reference - 1e-12 <= result.objective < reference + 1e-6
+    # G11's equality is a band of 2e-4: the search is feasible to the tolerance there, and the
+    # final point is projected onto the band
+    problem = wp.build("classic/g11")
+    result = wp.solve(problem, "pso", seed=0, max_evals=12000, max_iter=300, tolerance=1e-6)
+    assert result.stats["projected"] and result.violation == 0.0
+    assert result.evaluations <= 12000
