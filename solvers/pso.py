@@ -20,7 +20,9 @@ Variants (option ``variant``):
   tolerance of an active inequality would undercut the optimum), except where a row is thin
   (an equality, or a band narrower than a thousandth of the row's spread over the first swarm,
   as the CEC suite's relaxed equalities): there it is feasible to the tolerance. Infeasible
-  particles are repaired, with chance 0.01 (Takahama & Sakai's ``P_g``), by a few Gauss-Newton
+  particles are repaired, with chance 0.01 (Takahama & Sakai's ``P_g``; 0.05 where a row is
+  thin, which a swarm rarely lands on by itself: G13 at 40k evaluations stayed in its 0.4388
+  local optimum in 5 of 5 seeds at 0.01, reached 2e-8 at 0.05), by a few Gauss-Newton
   steps onto their violated constraints (their gradient-based mutation; the Jacobian by
   forward differences through the batched evaluation, every evaluation counted; variables on a
   bound the step would leave stay there). The personal bests are perturbed by differences of
@@ -57,7 +59,7 @@ BY_VARIANT: dict[str, tuple[Any, Any]] = {
     "topology": ("global", "global"),
     "epsilon_power": (5.0, 2.0),
     "epsilon_until": (0.2, 0.6),
-    "repair_rate": (0.01, 0.0),
+    "repair_rate": ("auto", 0.0),
     "restart_stall": (60, None),
     "perturbation": (0.2, 0.0),
     "violation_scale": ("initial", "none"),
@@ -199,7 +201,9 @@ class ParticleSwarm(Backend):
         "epsilon": "auto",
         "epsilon_until": None,  # share of the budget after which epsilon is the tolerance
         "epsilon_power": None,  # cp of (1 - t / T_c)^cp
-        "repair_rate": None,  # chance that an infeasible particle is repaired by Gauss-Newton
+        # chance that an infeasible particle is repaired by Gauss-Newton; "auto" (epsilon):
+        # 0.05 where a constraint row is thin, 0.01 (Takahama & Sakai's P_g) where none is
+        "repair_rate": None,
         "repair_steps": 3,
         # restart all but the best after this many stalled iterations, once the personal bests
         # have collapsed to within restart_spread of the box (while they spread, they refine)
@@ -295,7 +299,6 @@ class ParticleSwarm(Backend):
         vmax = float(options["velocity_clamp"]) * width
         penalty_mode = options["constraints"] == "penalty"
         scaled = options["violation_scale"] == "initial"
-        repair_rate = float(options["repair_rate"]) if compiled.ng else 0.0
         restart_stall = options["restart_stall"]
         perturbation = float(options["perturbation"])
         per_iteration = 2 * n if perturbation > 0 else n
@@ -308,7 +311,7 @@ class ParticleSwarm(Backend):
         # over the first swarm: exact feasibility there stalls the search). The plain variants
         # end the level at the tolerance.
         floor = 0.0 if epsilon_variant else tol
-        within = tol
+        within, thin = tol, False
         weights: list[np.ndarray] = []  # per-constraint scales, from the first swarm
 
         def evaluate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -320,11 +323,11 @@ class ParticleSwarm(Backend):
                 return f + float(options["penalty"]) * raw, np.zeros_like(raw), raw
             if not epsilon_variant:
                 return f, raw, raw
-            nonlocal within
+            nonlocal within, thin
             if not weights:  # the first swarm
                 weights.append(1.0 / violation_scales(evaluation.constraint_violation))
-                if not thin_rows(evaluation.constraints, compiled.lbg, compiled.ubg).any():
-                    within = 0.0
+                thin = bool(thin_rows(evaluation.constraints, compiled.lbg, compiled.ubg).any())
+                within = tol if thin else 0.0
             v = raw
             if scaled and compiled.ng:
                 cv = evaluation.constraint_violation
@@ -339,6 +342,10 @@ class ParticleSwarm(Backend):
         V = (rng.random((n, dim)) - 0.5) * width * 0.1
         f, v, r = evaluate(X)
         evaluations = n
+        repair_rate = options["repair_rate"]
+        if repair_rate == "auto":  # a swarm rarely lands on a thin row by itself: repair more
+            repair_rate = 0.05 if thin else 0.01
+        repair_rate = float(repair_rate) if compiled.ng else 0.0
         # personal bests: positions, objectives, search violations and summed violations
         P, pf, pv, pr = X.copy(), f.copy(), v.copy(), r.copy()
         ring = (np.arange(n)[:, None] + np.array([-1, 0, 1])[None, :]) % n
@@ -483,7 +490,12 @@ class ParticleSwarm(Backend):
         code = "feasible" if violation <= self.tolerance else "infeasible"  # as the Result judges
         stats = {"termination": termination, "chi": chi, "epsilon0": eps0}
         if epsilon_variant:
-            stats |= {"restarts": restarts, "repaired": repaired, "projected": projected}
+            stats |= {
+                "restarts": restarts,
+                "repaired": repaired,
+                "projected": projected,
+                "repair_rate": repair_rate,
+            }
         if int(options["candidates"]) > 0:
             stats["candidates"] = distinct_best(
                 P,

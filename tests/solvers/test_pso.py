@@ -144,8 +144,8 @@ def test_candidates_are_ranked_by_the_feasibility_rules_and_distinct():
 
 def test_pso_ipopt_polishes_several_swarm_points_and_keeps_the_best():
     problem = wp.build("classic/g13")  # local optima at 1, 0.4388 and 0.053942
-    # a short swarm whose best point lies in a worse basin than its third (seed 4)
-    result = wp.solve(problem, "pso-ipopt", seed=4, polish=4, pso={"max_iter": 40})
+    # a short swarm whose best point lies in a worse basin than its third (seed 0)
+    result = wp.solve(problem, "pso-ipopt", seed=0, polish=4, pso={"max_iter": 40})
     polished = result.stats["polished"]
     assert len(polished) == 4 and all(p["success"] for p in polished)
     assert result.objective == pytest.approx(min(p["objective"] for p in polished), abs=1e-12)
@@ -191,3 +191,12 @@ def test_epsilon_variant_returns_points_that_do_not_undercut_the_optimum():
     result = wp.solve(problem, "pso", seed=0, max_evals=12000, max_iter=300, tolerance=1e-6)
     assert result.stats["projected"] and result.violation == 0.0
     assert result.evaluations <= 12000
+
+
+def test_repair_rate_is_higher_where_a_row_is_thin():
+    # G11's relaxed equality is a thin band: a swarm rarely lands on it unrepaired
+    thin = wp.solve(wp.build("classic/g11"), "pso", seed=0, max_iter=5)
+    wide = wp.solve(wp.build("classic/g04"), "pso", seed=0, max_iter=5)  # wide two-sided rows
+    fixed = wp.solve(wp.build("classic/g11"), "pso", seed=0, max_iter=5, repair_rate=0.2)
+    assert (thin.stats["repair_rate"], wide.stats["repair_rate"]) == (0.05, 0.01)
+    assert fixed.stats["repair_rate"] == 0.2
