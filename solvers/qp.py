@@ -255,7 +255,7 @@ class OsqpWorkspace:
         canonical = evaluated.canonical
         if canonical.q_depends and _differs(evaluated.q, last["q"]):
             last["q"][:] = evaluated.q
-            changes["q"] = evaluated.q.copy()
+            changes["q"] = evaluated.q  # OSQP copies what it is given
         if canonical.bounds_depend:
             for name, now in (("l", evaluated.lower), ("u", evaluated.upper)):
                 if _differs(now, last[name]):
@@ -263,7 +263,7 @@ class OsqpWorkspace:
                     changes[name] = _clip_infinite(now)
         if canonical.P_depends and _differs(evaluated.Px, last["Px"]):
             last["Px"][:] = evaluated.Px
-            changes["Px"] = evaluated.Px.copy()
+            changes["Px"] = evaluated.Px
         if canonical.A_depends and _differs(evaluated.Ax, last["Ax"]):
             last["Ax"][:] = evaluated.Ax
             self.Ax[self._A_order] = evaluated.Ax
@@ -352,6 +352,11 @@ def _solve_clarabel(evaluated: Evaluated, options: dict[str, Any]) -> tuple[np.n
     solution = solver.solve()
     code = CLARABEL_CODES.get(str(solution.status), "solver_error")
     return np.asarray(solution.x, dtype=float), code, int(solution.iterations)
+
+
+OSQP_OPTIONS = (
+    "eps_abs", "eps_rel", "max_iter", "polishing", "warm_start", "check_termination", "verbose"
+)  # fmt: skip
 
 
 def _osqp_settings(options: dict[str, Any]) -> dict[str, Any]:
@@ -455,11 +460,12 @@ class QuadraticProgram(Backend):
             if route is None or (attempts and route == attempts[-1]["route"]):
                 continue
             if route == "osqp":
-                settings = _osqp_settings(options)
-                key = ("qp", "osqp", *settings.values())  # one workspace per settings
+                # one workspace per settings (keyed on the options they are made from)
+                key = ("qp", "osqp", *map(options.__getitem__, OSQP_OPTIONS))
                 workspace = compiled.cache.get(key)
                 if workspace is None:
-                    workspace = compiled.cache[key] = OsqpWorkspace(evaluated, settings)
+                    workspace = OsqpWorkspace(evaluated, _osqp_settings(options))
+                    compiled.cache[key] = workspace
                     changed = ["setup"]
                     workspace.solver.warm_start(x=x0)
                 else:
@@ -467,6 +473,7 @@ class QuadraticProgram(Backend):
                 if init is not None:
                     workspace.solver.warm_start(x=x0)
                 status, iterations, solution = workspace.solve()
+                settings = dict(workspace.settings)
                 code = OSQP_CODES.get(status, "solver_error")
                 if code in ("optimal", "inaccurate"):
                     x = solution
