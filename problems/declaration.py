@@ -519,8 +519,9 @@ class Problem:
                 flat = np.array([float(value)])
             else:
                 flat = _bound_array(name, "value", value, parameter.shape)
-            # a finite sum is the cheap test; only a sum that overflowed needs the full one
-            if not math.isfinite(flat.sum()) and not np.isfinite(flat).all():
+            # the cheap test: NaN and inf propagate into the dot product; entries beyond 1e154
+            # overflow it (numpy warns) and take the full test
+            if not math.isfinite(flat.dot(flat)) and not np.isfinite(flat).all():
                 raise DeclarationError(f"parameter '{name}': value must be finite")
             parameter.value = flat
         self._values_version += 1

@@ -204,3 +204,21 @@ def test_a_parameter_value_that_is_not_a_number_is_named():
     p = small_problem()
     with pytest.raises(DeclarationError, match="'mu': value 'notanumber' is not a number"):
         p.set(mu="notanumber")
+
+
+def test_a_non_finite_parameter_value_is_named_and_a_huge_finite_one_kept():
+    p = wp.Problem("matrix_parameter")
+    x = p.variable("x", 2)
+    p.parameter("J", np.eye(2))
+    p.minimize(ca.sumsqr(x))
+    for bad in (np.nan, np.inf, -np.inf):
+        value = np.eye(2)
+        value[1, 0] = bad
+        with pytest.raises(DeclarationError, match="parameter 'J': value must be finite"):
+            p.set(J=value)
+        with pytest.raises(DeclarationError, match=r"'J': value (must be finite|is NaN at)"):
+            p.set(J=value.tolist())  # the general path too
+    huge = np.full((2, 2), 1e200)  # its squares overflow: the cheap test must not refuse it
+    with pytest.warns(RuntimeWarning, match="overflow"):
+        np.testing.assert_array_equal(p.set(J=huge).parameter_values()["J"], huge)
+    np.testing.assert_array_equal(p.set(J=np.eye(2, dtype=int)).parameter_values()["J"], np.eye(2))
