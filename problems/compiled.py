@@ -51,7 +51,7 @@ class BufferedCall:
 
     def __call__(self, *arguments: np.ndarray) -> list[np.ndarray]:
         for array, value in zip(self.inputs, arguments, strict=True):
-            if array.size:  # flat arrays copy straight in; others are raveled first
+            if array.size:  # empty inputs skipped; flat arrays copy straight in, others raveled
                 array[:] = value if getattr(value, "ndim", 0) == 1 else np.ravel(value)
         self._call()
         return self.outputs

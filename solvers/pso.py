@@ -26,9 +26,9 @@ Variants (option ``variant``):
   steps onto their violated constraints (their gradient-based mutation; the Jacobian by
   forward differences through the batched evaluation, every evaluation counted; variables on a
   bound the step would leave stay there). The personal bests are perturbed by differences of
-  two others (Munoz Zavala et al.'s C-perturbation) with chance 0.2 per iteration: they perturb
-  every iteration, which at a swarm's evaluations each doubles an iteration's cost and, at 12k
-  evaluations, left the swarm half its iterations. All but the best particle restart once the
+  two others (Munoz Zavala et al.'s C-perturbation) with chance 0.2 per iteration (each costs
+  a swarm's evaluations: perturbing every iteration doubled an iteration's cost and, at 12k
+  evaluations, left the swarm half its iterations). All but the best particle restart once the
   swarm has stagnated and collapsed; and the final point, where it lies inside the tolerance
   but not on its constraints, is projected onto them by the same Gauss-Newton steps.
 * ``paper`` (= ``constriction``): the plain global-best swarm the paper reproductions use:

@@ -342,7 +342,8 @@ class ManifoldLocalGP(LocalGP):
     eight features resolves only the three slowest directions, and its 100 nearest spread
     along features the GP is most sensitive to (on the simulator's set, conf 6: their median
     distance often beyond the 100th Euclidean neighbour's). Measured in the GP's own metric
-    (length scales fitted on Euclidean neighbourhoods, :func:`embedding_metric`), the map
+    (length scales fitted on Euclidean neighbourhoods: ``build_models(mlgp_metric="kernel")``
+    passes the EGP100's), the map
     resolves what the regression needs; a scale beyond a feature's range is capped at the
     range (the output hardly varies along it, but the points still lie apart there). Chosen
     by validation inside the training set (see ``benchmarks/hand.py``), not by the test paths.

@@ -120,9 +120,10 @@ def swarm_options(quick: bool, name: str | None = None) -> dict[str, Any]:
     60 particles (+15.1 %), the epsilon variant (its repair diverges from this start)).
     """
     if name == "stewart/min_force":
-        budget = {"max_iter": 600, "max_evals": 24000} if quick else {"max_iter": 1000}
-        if not quick:
-            budget["max_evals"] = 40000
+        if quick:
+            budget = {"max_iter": 600, "max_evals": 24000}
+        else:
+            budget = {"max_iter": 1000, "max_evals": 40000}
         return {"variant": "paper", **budget, **MIN_FORCE_SWARM}
     if quick:
         return {"variant": "paper", "max_iter": 400, "velocity_clamp": 0.05}
@@ -262,7 +263,7 @@ def plan_cases(
 ) -> list[PlannedCase]:
     """:func:`plan_case` for every ``(label, name, options)``, in worker processes.
 
-    IPOPT is not thread-safe, and each case's solver build (an SX Hessian) holds its memory
+    IPOPT is not thread-safe, and each case's solver build (its derivatives) holds its memory
     until the process ends, so cases run in ``workers`` processes (``$WELLPOSED_WORKERS``, else
     up to 2) with a fresh process per case; the same seeds give the same results as in-process.
     The swarm gets ``pso_options`` on every case, or when they are None each problem's own
